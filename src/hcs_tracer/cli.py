@@ -1,0 +1,64 @@
+"""``hcs-tracer`` command line: one sub-command per module ``hcs_tracer.cmd_<name>``.
+
+Each sub-command module defines ``add_parser(subparsers)`` (registering its
+arguments and ``set_defaults(run=...)``) and a ``run(args) -> int``.  Invalid
+input anywhere raises ``ValueError`` (or :class:`UsageError`); the dispatcher
+turns it into a one-line message on stderr and exit status 2, never a
+traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# Sub-commands in the order ``--help`` lists them.  A module that is not
+# there yet is skipped, so the CLI works while the package grows.
+SUBCOMMANDS = ("theory", "dsmc", "edmd", "compare", "sweep", "inspect", "demo")
+
+
+class UsageError(ValueError):
+    """Bad command-line input: reported in one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own errors: also one line, status 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from hcs_tracer import __version__
+
+    parser = _Parser(prog="hcs-tracer", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"hcs-tracer {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(f"hcs_tracer.cmd_{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"hcs_tracer.cmd_{name}":
+                continue
+            raise
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "run", None) is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(args.run(args) or 0)
+    except ValueError as exc:  # includes UsageError
+        print(f"hcs-tracer {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"hcs-tracer {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
