@@ -30,7 +30,11 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     from hcs_tracer import __version__
 
-    parser = _Parser(prog="hcs-tracer", description=__doc__.splitlines()[0])
+    parser = _Parser(
+        prog="hcs-tracer",
+        description="Tracer diffusion in a freely cooling granular gas (HCS): closed forms of "
+        "the perseverance theory, homogeneous DSMC and event-driven MD.",
+    )
     parser.add_argument("--version", action="version", version=f"hcs-tracer {__version__}")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
     for name in SUBCOMMANDS:
@@ -55,6 +59,11 @@ def main(argv=None) -> int:
     except ValueError as exc:  # includes UsageError
         print(f"hcs-tracer {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `hcs-tracer theory --json | head`: not an error
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print(f"hcs-tracer {args.command}: interrupted", file=sys.stderr)
         return 130

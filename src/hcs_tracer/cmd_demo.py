@@ -1,0 +1,63 @@
+"""``hcs-tracer demo``: the theory for the 24 rows of the paper's Table I, next to the paper's Omega."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+import theory
+from theory.table1 import TABLE1_COMPLETE_ROWS, TABLE1_OMEGA, TABLE1_PARAMETERS
+
+HELP = "theory table for the 24 rows of the paper's Table I (make demo)"
+
+COLUMNS = (
+    ("alpha", "alpha", "g"), ("alpha0", "alpha0", "g"), ("m0/m", "mass_ratio", "g"),
+    ("s0/s", "size_ratio", "g"), ("T0/T", "temperature_ratio", ".4f"),
+    ("<omega>", "mean_persistence_ratio", ".4f"), ("<v1/v2>", "velocity_ratio", ".4f"),
+    ("Omega", "perseverance", ".4f"), ("paper", "omega_paper", ".4f"),
+    ("1/(1-Om)", "msd_per_collision", ".4f"), ("le/l0 S1", "ell_e_sonine1", ".4f"),
+    ("le/l0 S2", "ell_e_sonine2", ".4f"), ("le/l0 RW", "ell_e_random_walk", ".4f"),
+)
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser("demo", help=HELP, description=HELP)
+    p.add_argument("--kappa", default=1.0, type=float, metavar="K",
+                   help="<r^2>/(2 l0^2) for the random-walk l_e/l0 column (default 1)")
+    p.add_argument("--json", action="store_true", help="machine-readable output (a JSON list)")
+    p.set_defaults(run=run)
+    return p
+
+
+def table1_records(kappa=1.0) -> list[dict]:
+    records = []
+    for (a, a0, m, s), om_paper in zip(TABLE1_PARAMETERS, TABLE1_OMEGA):
+        rec = theory.summary(float(a), float(a0), float(m), float(s), kappa)
+        rec["omega_paper"] = float(om_paper)
+        records.append(rec)
+    return records
+
+
+def run(args) -> int:
+    from .cmd_theory import format_table  # one table formatter for both commands
+
+    records = table1_records(args.kappa)
+    if args.json:
+        print(json.dumps(records, allow_nan=False))
+        return 0
+    print("Theory for the 24 rows of Table I (Yuste, Gomez Gonzalez & Garzo), d = 3, chi = chi0 = 1.")
+    print("Omega: Eq. (Omegafinal); paper: the Omega column of Table I; l_e/l0: first/second Sonine\n"
+          "(Eq. ell2lambdaKTb with the factor m/m0, see theory.sonine) and random walk with "
+          f"kappa = {args.kappa:g} (Eq. ele2pb).\n")
+    print(format_table(records, COLUMNS))
+    diff = np.array([r["perseverance"] - r["omega_paper"] for r in records])
+    print(f"\nmax |Omega - paper| over the 24 rows: {np.abs(diff).max():.2e} (paper prints 4 decimals)")
+    print("\nDSMC rows printed in the paper (m0/m = sigma0/sigma = 1, alpha = alpha0): c_{k+1}/c_k vs Omega")
+    for row in TABLE1_COMPLETE_ROWS:
+        om = float(theory.perseverance(row["alpha"], row["alpha0"], row["mass_ratio"], row["size_ratio"]))
+        ratios = "  ".join(f"{r:.3f}({round(se * 1000):d})" for r, se in zip(row["ratios"], row["ratios_se"]))
+        print(f"  alpha = {row['alpha']:.1f}:  {ratios}   Omega = {om:.4f}")
+    print("The DSMC columns of the other 20 rows are held out of the reference on purpose "
+          "(measure them with hcs-tracer dsmc).")
+    return 0

@@ -1,0 +1,155 @@
+"""``hcs-tracer dsmc``: thermostatted homogeneous DSMC of the HCS with tracers, one point.
+
+Runs ``--replicas`` independent replicas in parallel processes and reports
+the collisional series c_k, the ratios c_{k+1}/c_k, the MSD per collision,
+free paths, velocity ratios, T0/T and a2 of the gas with jackknife standard
+errors over the replicas.  Same ``--seed`` gives bit-identical results for
+any ``--workers``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+from .cli import UsageError
+
+HELP = "DSMC of the HCS with tracer particles: c_k, ratios, MSD, T0/T, a2 with standard errors"
+
+
+def _count(text: str) -> int:
+    """'1e7' or '10000000' -> 10000000."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise UsageError(f"--tracer-collisions: {text!r} is not a number") from None
+    if not math.isfinite(value) or value < 1 or value != int(value):
+        raise UsageError(f"--tracer-collisions must be a positive integer (e.g. 1e7); got {text!r}")
+    return int(value)
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser("dsmc", help=HELP, description=__doc__.splitlines()[0])
+    p.add_argument("--alpha", type=float, required=True, metavar="A",
+                   help="gas-gas coefficient of normal restitution in (0, 1]")
+    p.add_argument("--alpha0", type=float, metavar="A0",
+                   help="tracer-gas coefficient of normal restitution in (0, 1] (default: = --alpha)")
+    p.add_argument("--mass-ratio", type=float, default=1.0, metavar="M", help="m0/m > 0 (default 1)")
+    p.add_argument("--size-ratio", type=float, default=1.0, metavar="S",
+                   help="sigma0/sigma > 0 (default 1)")
+    p.add_argument("--tracer-collisions", type=str, default="1e7", metavar="N",
+                   help="counted tracer collisions over all replicas (default 1e7)")
+    p.add_argument("--replicas", type=int, default=10, metavar="R", help="independent replicas (default 10)")
+    p.add_argument("--seed", type=int, default=1, metavar="S", help="run seed (default 1)")
+    p.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="worker processes (default: all cores)")
+    p.add_argument("--output", metavar="FILE.h5", help="write an HDF5 run file (see hcs-tracer inspect)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    g = p.add_argument_group("simulation options")
+    g.add_argument("--gas-particles", type=int, default=None, metavar="N",
+                   help="gas particles per replica (default 20000)")
+    g.add_argument("--tracers", type=int, default=None, metavar="N",
+                   help="tracers per replica (default: automatic, up to 50000)")
+    g.add_argument("--max-lag", type=int, default=None, metavar="K",
+                   help="lags k = 1..K of <r1.rk> (default: from Omega, 16..192)")
+    g.add_argument("--msd-max-collisions", type=int, default=None, metavar="N",
+                   help="largest MSD window (default 2K, at most 256)")
+    g.add_argument("--equilibration", type=float, default=None, metavar="C",
+                   help="gas-only transient in collisions per gas particle (default 30)")
+    g.add_argument("--tracer-equilibration", type=float, default=None, metavar="C",
+                   help="then gas+tracer transient in collisions per tracer (default 10 max(1, m0/m))")
+    g.add_argument("--dt", type=float, default=None, metavar="DT",
+                   help="0 = exact event stream (default); > 0: time-stepped variant with steps of "
+                        "DT mean free times (convergence studies only)")
+    p.set_defaults(run=run)
+    return p
+
+
+def run(args) -> int:
+    from dsmc.replicas import run_point
+
+    from .store import json_default
+
+    if args.replicas < 1:
+        raise UsageError(f"--replicas must be >= 1; got {args.replicas}")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1; got {args.workers}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be a non-negative integer; got {args.seed}")
+    alpha0 = args.alpha if args.alpha0 is None else args.alpha0
+    for name, v in (("--alpha", args.alpha), ("--alpha0", alpha0)):
+        if not (0.0 < v <= 1.0):
+            raise UsageError(f"{name} (coefficient of normal restitution) must lie in (0, 1]; got {v:g}")
+    for name, v in (("--mass-ratio", args.mass_ratio), ("--size-ratio", args.size_ratio)):
+        if not (math.isfinite(v) and v > 0):
+            raise UsageError(f"{name} must be a finite number > 0; got {v:g}")
+    options = dict(gas_particles=args.gas_particles, tracers=args.tracers, max_lag=args.max_lag,
+                   msd_max_collisions=args.msd_max_collisions, equilibration=args.equilibration,
+                   tracer_equilibration=args.tracer_equilibration, dt=args.dt)
+    for name, v in options.items():
+        if v is not None and v <= 0 and name not in ("dt", "equilibration", "tracer_equilibration"):
+            raise UsageError(f"--{name.replace('_', '-')} must be >= 1; got {v}")
+    try:
+        out = run_point(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
+                        tracer_collisions=_count(args.tracer_collisions), replicas=args.replicas,
+                        seed=args.seed, workers=args.workers, quiet=args.quiet,
+                        output=args.output, command=" ".join(["hcs-tracer"] + sys.argv[1:]),
+                        **options)
+    except ValueError as exc:
+        msg = str(exc)
+        if "tracer_collisions" in msg:
+            msg = msg.replace("tracer_collisions=", "--tracer-collisions=")
+        raise UsageError(msg) from None
+    if args.json:
+        print(json.dumps(out, default=json_default))
+        return 0
+    print(format_summary(out))
+    return 0
+
+
+def _pm(v, e, spec=".4f"):
+    if v is None:
+        return "undefined"
+    if e is None or (isinstance(e, float) and not math.isfinite(e)):
+        return format(v, spec)
+    return f"{format(v, spec)} ± {format(e, spec)}"
+
+
+def format_summary(out: dict, terms: int = 5) -> str:
+    th = out.get("theory") or {}
+    lines = [
+        f"DSMC  alpha={out['alpha']:g} alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
+        f"sigma0/sigma={out['size_ratio']:g}  seed={out['seed']}",
+        f"  {out['replicas']} replicas, {out['tracer_collisions']:,} counted tracer collisions, "
+        f"{out['parameters']['gas_particles']} gas particles, {out['parameters']['tracers']} tracers "
+        f"per replica, K={out['parameters']['max_lag']}",
+        "",
+        "  k   c_{k+1}/c_k            theory Omega",
+    ]
+    omega = th.get("perseverance")
+    for k in range(min(terms, len(out["ratios"]))):
+        lines.append(f"  {k + 1}   {_pm(out['ratios'][k], out['ratios_se'][k])}     "
+                     f"{'' if omega is None else format(omega, '.4f')}")
+    rows = [
+        ("MSD per collision (sum c_k)", "msd_per_collision", "msd_per_collision"),
+        ("<r> (ell)", "mean_free_path", None),
+        ("<r^2> (ell^2)", "mean_square_free_path", None),
+        ("kappa = <r^2>/(2<r>^2)", "kappa", None),
+        ("<omega>", "mean_persistence_ratio", "mean_persistence_ratio"),
+        ("<v1/v2>", "velocity_ratio", "velocity_ratio"),
+        ("<v1>/<v2>", "mean_velocity_ratio", None),
+        ("T0/T", "temperature_ratio", "temperature_ratio"),
+        ("a2 (gas)", "a2", None),
+        ("nu0/nu (counted)", "collision_frequency_ratio", "upsilon"),
+    ]
+    lines.append("")
+    for label, key, tkey in rows:
+        theory_v = th.get(tkey) if tkey else None
+        t = "" if theory_v is None else f"   theory {theory_v:.4f}"
+        lines.append(f"  {label:<28} {_pm(out.get(key), out.get(key + '_se'))}{t}")
+    lines.append("")
+    lines.append(f"  wall {out['wall_seconds']:.1f} s, {out['collisions_per_second'] / 1e6:.2f} M "
+                 f"collisions/s per core (gas + tracer)")
+    return "\n".join(lines)

@@ -1,0 +1,174 @@
+"""``hcs-tracer theory``: the paper's closed forms at one point or on a grid of points.
+
+Comma-separated values of ``--alpha``, ``--alpha0``, ``--mass-ratio`` and
+``--size-ratio`` span the Cartesian grid of all combinations (``--alpha0``
+omitted means alpha0 = alpha point by point).  Human-readable output by
+default; ``--json`` prints one JSON object per point, a JSON list for a grid.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import numpy as np
+
+import theory
+from theory._domain import check_positive, check_restitution
+
+from .cli import UsageError
+
+HELP = "closed forms: beta, T0/T, <omega>, Omega, 1/(1-Omega), Sonine l_e/l0, MSD time scales"
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser("theory", help=HELP, description=__doc__.splitlines()[0])
+    p.add_argument("--alpha", required=True, metavar="A",
+                   help="gas-gas coefficient of restitution in (0, 1]; comma-separated for a grid")
+    p.add_argument("--alpha0", metavar="A0",
+                   help="tracer-gas coefficient of restitution in (0, 1] (default: = --alpha)")
+    p.add_argument("--mass-ratio", default="1", metavar="M", help="m0/m > 0 (default 1)")
+    p.add_argument("--size-ratio", default="1", metavar="S", help="sigma0/sigma > 0 (default 1)")
+    p.add_argument("--kappa", default=1.0, type=float, metavar="K",
+                   help="<r^2>/(2 l0^2) for the random-walk l_e/l0 (default 1; ~1.0506 elastic m0=m)")
+    p.add_argument("--chi", default=1.0, type=float, help="gas-gas pair correlation at contact (default 1)")
+    p.add_argument("--chi0", default=1.0, type=float, help="tracer-gas pair correlation at contact (default 1)")
+    p.add_argument("--terms", default=5, type=int, metavar="K",
+                   help="number of collisional-series terms c_k = Omega^(k-1) to list (default 5)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(run=run)
+    return p
+
+
+def parse_list(option: str, text: str) -> list[float]:
+    """'0.4,0.6' -> [0.4, 0.6]; a bad entry raises UsageError naming the option."""
+    values = []
+    for item in str(text).split(","):
+        item = item.strip()
+        if not item:
+            raise UsageError(f"{option}: empty entry in {text!r}")
+        try:
+            values.append(float(item))
+        except ValueError:
+            raise UsageError(f"{option}: {item!r} is not a number") from None
+    return values
+
+
+def grid_points(args) -> tuple[list[tuple[float, float, float, float]], bool]:
+    """The (alpha, alpha0, m0/m, sigma0/sigma) points requested, and whether it is a grid."""
+    alphas = parse_list("--alpha", args.alpha)
+    check_restitution("--alpha", alphas)
+    masses = parse_list("--mass-ratio", args.mass_ratio)
+    check_positive("--mass-ratio", masses, "m0/m")
+    sizes = parse_list("--size-ratio", args.size_ratio)
+    check_positive("--size-ratio", sizes, "sigma0/sigma")
+    check_positive("--kappa", args.kappa, "<r^2>/(2 l0^2)")
+    check_positive("--chi", args.chi)
+    check_positive("--chi0", args.chi0)
+    if args.terms < 0:
+        raise UsageError(f"--terms must be >= 0; got {args.terms}")
+    if args.alpha0 is None:
+        pairs = [(a, a) for a in alphas]
+        n_alpha0 = 1
+    else:
+        alpha0s = parse_list("--alpha0", args.alpha0)
+        check_restitution("--alpha0", alpha0s)
+        pairs = list(itertools.product(alphas, alpha0s))
+        n_alpha0 = len(alpha0s)
+    points = [(a, a0, m, s) for (a, a0), m, s in itertools.product(pairs, masses, sizes)]
+    is_grid = max(len(alphas), n_alpha0, len(masses), len(sizes)) > 1
+    return points, is_grid
+
+
+def point_record(a, a0, m, s, *, kappa=1.0, chi=1.0, chi0=1.0, terms=5) -> dict:
+    rec = theory.summary(a, a0, m, s, kappa, chi=chi, chi0=chi0)
+    if terms:
+        c = theory.collisional_series(np.arange(1, terms + 1), rec["perseverance"])
+        rec["collisional_series"] = [float(x) for x in c]
+    return rec
+
+
+INVALID_WORDS = (
+    "Omega >= 1: the collisional series sum_k Omega^(k-1) does not converge, so 1/(1-Omega), "
+    "the persistence collisions and the random-walk l_e are undefined here (the theory does not apply)."
+)
+
+
+def _fmt(x, spec=".6g"):
+    return "undefined" if x is None else format(x, spec)
+
+
+def format_point(rec: dict) -> str:
+    rows = [
+        ("alpha, alpha0", f"{rec['alpha']:g}, {rec['alpha0']:g}", ""),
+        ("m0/m, sigma0/sigma", f"{rec['mass_ratio']:g}, {rec['size_ratio']:g}", ""),
+        ("beta = m0 T/(m T0)", _fmt(rec["beta"]), "Eq. ecubeta"),
+        ("T0/T", _fmt(rec["temperature_ratio"]), "Eq. ecubeta"),
+        ("Upsilon = nu0/nu", _fmt(rec["upsilon"]), "Eq. Upsilon-def"),
+        ("<omega>", _fmt(rec["mean_persistence_ratio"]), "Eq. omegral"),
+        ("<v1/v2>", _fmt(rec["velocity_ratio"]), "Eq. vpvA"),
+        ("Omega", _fmt(rec["perseverance"]), "Eq. Omegafinal"),
+        ("Omega_LRR", _fmt(rec["perseverance_lrr"]), "Eq. xgralEB"),
+        ("Omega_RRR", _fmt(rec["perseverance_rrr"]), "Eq. xgralEC"),
+        ("n~ = -1/ln Omega", _fmt(rec["persistence_collisions"]), "Eq. tilden"),
+        ("1/(1-Omega)", _fmt(rec["msd_per_collision"]), "Eq. ele2pa"),
+    ]
+    if "collisional_series" in rec:
+        rows.append((f"c_1..c_{len(rec['collisional_series'])}",
+                     " ".join(f"{c:.4f}" for c in rec["collisional_series"]), "Eq. rbrkok"))
+    rows += [
+        (f"l_e/l0 random walk (kappa={rec['kappa']:g})", _fmt(rec["ell_e_random_walk"]), "Eq. ele2pb"),
+        ("l_e/l0 first Sonine", _fmt(rec["ell_e_sonine1"]), "Eqs. ell2lambdaKTb (x m/m0), c1"),
+        ("l_e/l0 second Sonine", _fmt(rec["ell_e_sonine2"]), "Eqs. ell2lambdaKTb (x m/m0), c4"),
+        ("zeta* = zeta/nu", _fmt(rec["zeta_star"]), "Eq. c2"),
+        ("tau0(0)/tau(0)", _fmt(rec["tau0"]), "Eq. nu0nu"),
+        ("t_n~/tau(0)", _fmt(rec["t_persistence"]), "Sec. IV C"),
+        ("t_zeta/tau(0)", "infinite (elastic)" if rec["t_zeta"] is None else _fmt(rec["t_zeta"]), "Eq. tzetatau0"),
+    ]
+    width = max(len(r[0]) for r in rows)
+    vwidth = max(len(r[1]) for r in rows)
+    lines = [f"  {name:<{width}}  {value:<{vwidth}}  {eq}".rstrip() for name, value, eq in rows]
+    if not rec["valid"]:
+        lines.append("  " + INVALID_WORDS)
+    return "\n".join(lines)
+
+
+GRID_COLUMNS = (
+    ("alpha", "alpha", "g"), ("alpha0", "alpha0", "g"), ("m0/m", "mass_ratio", "g"),
+    ("s0/s", "size_ratio", "g"), ("beta", "beta", ".5f"), ("T0/T", "temperature_ratio", ".5f"),
+    ("Upsilon", "upsilon", ".5f"), ("<omega>", "mean_persistence_ratio", ".5f"),
+    ("<v1/v2>", "velocity_ratio", ".5f"), ("Omega", "perseverance", ".5f"),
+    ("Om_LRR", "perseverance_lrr", ".5f"), ("Om_RRR", "perseverance_rrr", ".5f"),
+    ("n~", "persistence_collisions", ".4f"), ("1/(1-Om)", "msd_per_collision", ".4f"),
+    ("le/l0 RW", "ell_e_random_walk", ".4f"), ("le/l0 S1", "ell_e_sonine1", ".4f"),
+    ("le/l0 S2", "ell_e_sonine2", ".4f"),
+)
+
+
+def format_table(records: list[dict], columns=GRID_COLUMNS) -> str:
+    cells = [[name for name, _, _ in columns]]
+    for rec in records:
+        cells.append(["—" if rec[key] is None else format(rec[key], spec) for _, key, spec in columns])
+    widths = [max(len(row[i]) for row in cells) for i in range(len(columns))]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    points, is_grid = grid_points(args)
+    records = [point_record(*p, kappa=args.kappa, chi=args.chi, chi0=args.chi0, terms=args.terms)
+               for p in points]
+    if args.json:
+        print(json.dumps(records if is_grid else records[0], indent=None if is_grid else 2, allow_nan=False))
+        return 0
+    if not is_grid:
+        print(format_point(records[0]))
+        return 0
+    print(format_table(records))
+    bad = [r for r in records if not r["valid"]]
+    if bad:
+        print(f"\n{len(bad)} of {len(records)} points have {INVALID_WORDS} Those rows show '—'.")
+    print(f"\nl_e/l0: RW = sqrt(2 kappa/(1-Omega)) with kappa = {args.kappa:g} (Eq. ele2pb); "
+          "S1, S2 = first/second Sonine (Eq. ell2lambdaKTb with the factor m/m0, see theory.sonine).")
+    return 0
