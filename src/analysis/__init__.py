@@ -1,1 +1,15 @@
-"""analysis"""
+"""analysis: the shared yardstick of DSMC and EDMD.
+
+Both simulators hand chunks of tracer collision events
+(:class:`CollisionEvents`) to a :class:`TracerAccumulator`; independent
+replicas are combined, with jackknife error bars, by :class:`ReplicaEnsemble`.
+"""
+
+from analysis.events import CollisionEvents
+from analysis.accumulator import (TracerAccumulator, default_bins, log_collision_grid,
+                                  log_time_grid)
+from analysis.ensemble import ReplicaEnsemble
+from analysis.estimators import ESTIMATORS, finite_msd_from_c
+
+__all__ = ["CollisionEvents", "TracerAccumulator", "ReplicaEnsemble", "ESTIMATORS",
+           "finite_msd_from_c", "log_collision_grid", "log_time_grid", "default_bins"]

@@ -1,0 +1,124 @@
+"""Throughput of the analysis accumulator: events per second through accumulate().
+
+    .venv/bin/python benchmarks/bench_analysis.py            # K=64, 1e4 tracers, 1e7 events
+    .venv/bin/python benchmarks/bench_analysis.py --quick    # smaller, for a smoke run
+
+Synthetic events: every row picks a tracer at random (as a simulator's
+collisions do), Gaussian free paths, exponential free times, random velocities.
+One chunk is generated and fed repeatedly (times shifted so that every tracer's
+rows stay in time order), so generation does not enter the timing.
+Appends the figures to benchmarks/results/analysis.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from analysis import CollisionEvents, TracerAccumulator
+from analysis import _kernels
+
+RESULTS = Path(__file__).resolve().parent / "results" / "analysis.json"
+
+
+def synthetic_chunk(rng, n_tracers, n_events):
+    tracer = rng.integers(0, n_tracers, n_events)
+    order = np.argsort(tracer, kind="stable")
+    starts = np.searchsorted(tracer[order], np.arange(n_tracers))
+
+    def per_tracer_cumsum(inc):
+        s = np.empty_like(inc)
+        cs = np.cumsum(inc[order], axis=0)
+        first = np.repeat(starts, np.diff(np.append(starts, n_events)))
+        base = np.where(first > 0, cs[np.maximum(first - 1, 0)].T, 0).T if inc.ndim > 1 else \
+            np.where(first > 0, cs[np.maximum(first - 1, 0)], 0)
+        s[order] = cs - base
+        return s
+
+    time_ = per_tracer_cumsum(rng.exponential(1.0, n_events))
+    pos = per_tracer_cumsum(rng.normal(size=(n_events, 3)))
+    return CollisionEvents(tracer, time_, pos, rng.normal(size=(n_events, 3)),
+                           rng.normal(size=(n_events, 3))), float(time_.max()) + 1.0
+
+
+def run(n_tracers, max_lag, msd_max, n_events, chunk, seed=1):
+    rng = np.random.default_rng(seed)
+    ev, span = synthetic_chunk(rng, n_tracers, chunk)
+    acc = TracerAccumulator(n_tracers, max_lag=max_lag, msd_max_collisions=msd_max)
+    acc.accumulate(ev.head(min(1000, chunk)))  # compile / load the kernels
+    acc.reset()
+    rounds = max(1, n_events // chunk)
+    shifted = [CollisionEvents(ev.tracer, ev.time + r * span, ev.position, ev.v_pre, ev.v_post)
+               for r in range(rounds)]
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    for e in shifted:
+        acc.accumulate(e)
+    elapsed = time.perf_counter() - t0
+    cpu = time.process_time() - c0
+    # where the time goes, on one chunk: the validation pass alone
+    e = shifted[0].as_contiguous()
+    t1 = time.perf_counter()
+    _kernels.validate_chunk(e.tracer, e.time, e.position, e.v_pre, e.v_post, n_tracers,
+                            np.full(n_tracers, -np.inf))
+    t2 = time.perf_counter()
+    total = rounds * chunk
+    return dict(n_tracers=n_tracers, max_lag=max_lag, msd_max_collisions=msd_max,
+                msd_grid_points=int(acc.msd_grid.size), events=total, chunk=chunk,
+                seconds=round(elapsed, 4), cpu_seconds=round(cpu, 4),
+                events_per_second=round(total / elapsed),
+                events_per_cpu_second=round(total / cpu),
+                validate_fraction=round((t2 - t1) * rounds / elapsed, 3),
+                memory_bytes=acc.memory_bytes,
+                memory_bytes_per_tracer=round(acc.memory_bytes / n_tracers))
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
+    p.add_argument("--no-save", action="store_true", help="do not append to results/analysis.json")
+    args = p.parse_args(argv)
+    n = 10**6 if args.quick else 10**7
+    cases = [
+        # the issue's figure: K = 64, 1e4 tracers, ~1e7 events
+        dict(n_tracers=10**4, max_lag=64, msd_max=64, n_events=n, chunk=10**6),
+        dict(n_tracers=10**4, max_lag=64, msd_max=64, n_events=n, chunk=10**5),
+        dict(n_tracers=10**4, max_lag=64, msd_max=256, n_events=n, chunk=10**6),
+        # package defaults at the paper's scale
+        dict(n_tracers=10**5, max_lag=192, msd_max=256, n_events=n, chunk=10**6),
+    ]
+    load = os.getloadavg()
+    rows = []
+    for case in cases:
+        r = run(**case)
+        rows.append(r)
+        print(f"tracers={r['n_tracers']:>7} K={r['max_lag']:>4} N_max={r['msd_max_collisions']:>4} "
+              f"chunk={r['chunk']:>8}: {r['events_per_second'] / 1e6:7.2f} M events/s wall, "
+              f"{r['events_per_cpu_second'] / 1e6:7.2f} M events/CPU-s "
+              f"(validation {r['validate_fraction']:.0%}), "
+              f"state {r['memory_bytes'] / 2**20:8.1f} MiB", flush=True)
+    record = dict(date=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+                  command=" ".join([Path(sys.executable).name, *sys.argv]),
+                  machine=f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus",
+                  load_average_before=[round(x, 2) for x in load],
+                  load_average_after=[round(x, 2) for x in os.getloadavg()],
+                  note="one core; machine shared with other jobs (see load averages)",
+                  results=rows)
+    if not args.no_save:
+        RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        history = json.loads(RESULTS.read_text()) if RESULTS.exists() else []
+        history.append(record)
+        RESULTS.write_text(json.dumps(history, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,568 @@
+"""Streaming accumulator of tracer collision statistics.
+
+Feed it chunks of :class:`~analysis.events.CollisionEvents` in the order the
+simulator produces them; it keeps only a ring buffer of the last
+``max(max_lag, msd_max_collisions) + 128`` collision positions per tracer plus
+a few per-tracer sums, so memory is O(n_tracers x (K + N_max)), never O(events)
+(11 kB per tracer at the defaults).
+
+Conventions (NOTES.md "Estimators"): the first ``discard`` collisions of every
+tracer are dropped (equilibration); the next one is the tracer's first
+*counted* collision, which starts its sequence (time and position origin) and
+gives no displacement; every later counted collision i gives the free path
+r_i = P_i - P_{i-1} and the free time tau_i = t_i - t_{i-1}.  Velocity
+statistics use every counted collision, the first one included.
+
+All sums are kept per tracer in the tracer's own time order and reduced over
+tracers in index order, so any chunking or interleaving of the events gives
+bit-identical results.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from . import _kernels as K
+from . import estimators as est
+from .events import CollisionEvents
+
+__all__ = ["TracerAccumulator", "log_collision_grid", "log_time_grid", "default_bins"]
+
+FORMAT = "hcs-tracer-analysis"
+FORMAT_VERSION = 1
+
+_ERRORS = {
+    K.E_TRACER_RANGE: "tracer index {value} out of range [0, n_tracers={n_tracers})",
+    K.E_TIME_NAN: "time is not finite ({value})",
+    K.E_POSITION_NAN: "position is not finite ({value})",
+    K.E_VPRE_NAN: "v_pre is not finite ({value})",
+    K.E_VPOST_NAN: "v_post is not finite ({value})",
+    K.E_VPRE_ZERO: "v_pre is zero ({value}): v2/v1 undefined",
+    K.E_VPOST_ZERO: "v_post is zero ({value}): v1/v2 undefined",
+    K.E_TIME_ORDER: ("time {value} goes backwards for tracer {tracer} (its previous collision "
+                     "was at {previous}); rows of one tracer must be in time order, also "
+                     "across chunks"),
+}
+
+
+def log_collision_grid(n_max: int, per_octave: int = 2) -> np.ndarray:
+    """Integers 1..n_max, log-spaced with ``per_octave`` points per factor 2 (unique),
+    always containing 1 and n_max: for n_max = 256, 1 2 3 4 6 8 11 16 23 32 45 64 91 128 181 256."""
+    if int(n_max) < 1:
+        raise ValueError(f"msd_max_collisions must be >= 1, got {n_max}")
+    if int(per_octave) < 1:
+        raise ValueError(f"per_octave must be >= 1, got {per_octave}")
+    points = int(np.ceil(per_octave * np.log2(n_max))) + 1 if n_max > 1 else 1
+    return np.unique(np.round(np.geomspace(1, int(n_max), points)).astype(np.int64))
+
+
+def log_time_grid(t_min: float, t_max: float, per_decade: int = 10) -> np.ndarray:
+    """Log-spaced times from t_min to t_max (simulation time units), for ``msd_times``."""
+    if not (np.isfinite(t_min) and t_min > 0):
+        raise ValueError(f"t_min must be a positive finite time, got {t_min}")
+    if not (np.isfinite(t_max) and t_max > t_min):
+        raise ValueError(f"t_max must be a finite time > t_min={t_min}, got {t_max}")
+    n = max(2, int(np.ceil(per_decade * np.log10(t_max / t_min))) + 1)
+    return np.geomspace(t_min, t_max, n)
+
+
+def default_bins() -> np.ndarray:
+    """Default histogram edges for free paths and free times: 1e-6..1e6, 20 per decade.
+
+    Wide enough to be unit-free in practice; pass your own edges for plots.
+    """
+    return np.logspace(-6.0, 6.0, 12 * 20 + 1)
+
+
+def _check_edges(name, edges):
+    e = np.ascontiguousarray(edges, dtype=np.float64)
+    if e.ndim != 1 or e.size < 2 or not np.all(np.isfinite(e)) or np.any(np.diff(e) <= 0):
+        raise ValueError(f"{name} must be a 1-d array of >= 2 finite, strictly increasing "
+                         f"edges, got {edges!r}")
+    return e
+
+
+class TracerAccumulator:
+    """Streaming ⟨r1·rk⟩, c_k, free paths, MSD and velocity statistics of tracers.
+
+    Parameters
+    ----------
+    n_tracers : int
+        Tracer indices in the events are 0 .. n_tracers-1.
+    max_lag : int, default 192
+        K: lags k = 1..K of ⟨r1·rk⟩ (0.95**192 < 1e-4).
+    msd_max_collisions : int, default 256
+        Largest window N for the direct MSD ⟨R_N²⟩ measurement.
+    msd_grid : array of int, optional
+        Window sizes N (default :func:`log_collision_grid`: 2 per octave, 1..msd_max_collisions).
+    discard : int, default 0
+        E: the first E collisions of every tracer are not counted (equilibration).
+    msd_times : array of float, optional
+        Times since each tracer's first counted collision, in simulation time
+        units, at which ⟨R²(t)⟩ and ⟨N(t)⟩ are measured (see
+        :func:`log_time_grid`).  Default None: off.
+    free_path_bins, free_time_bins : array of float, optional
+        Histogram edges (default :func:`default_bins`).
+
+    Results are properties computed from the summed counts; ``to_dict()``
+    gives all of them JSON-ready.
+    """
+
+    def __init__(self, n_tracers: int, max_lag: int = 192, msd_max_collisions: int = 256, *,
+                 msd_grid=None, discard: int = 0, msd_times=None,
+                 free_path_bins=None, free_time_bins=None):
+        n_tracers = _as_int("n_tracers", n_tracers, 1)
+        max_lag = _as_int("max_lag", max_lag, 1)
+        msd_max_collisions = _as_int("msd_max_collisions", msd_max_collisions, 1)
+        discard = _as_int("discard", discard, 0)
+        if msd_grid is None:
+            grid = log_collision_grid(msd_max_collisions)
+        else:
+            grid = np.asarray(msd_grid)
+            if (grid.ndim != 1 or grid.size == 0 or not np.issubdtype(grid.dtype, np.integer)
+                    or np.any(grid < 1) or np.any(np.diff(grid) <= 0)
+                    or grid[-1] > msd_max_collisions):
+                raise ValueError(f"msd_grid must be strictly increasing integers in "
+                                 f"[1, msd_max_collisions={msd_max_collisions}], got {msd_grid!r}")
+            grid = np.ascontiguousarray(grid, dtype=np.int64)
+        if msd_times is None:
+            times = np.zeros(0, dtype=np.float64)
+        else:
+            times = np.ascontiguousarray(msd_times, dtype=np.float64)
+            if (times.ndim != 1 or times.size == 0 or not np.all(np.isfinite(times))
+                    or times[0] <= 0 or np.any(np.diff(times) <= 0)):
+                raise ValueError(f"msd_times must be strictly increasing positive finite times "
+                                 f"(simulation units), got {msd_times!r}")
+        self._opts = dict(
+            n_tracers=n_tracers, max_lag=max_lag, msd_max_collisions=msd_max_collisions,
+            discard=discard,
+        )
+        self._grids = dict(
+            msd_grid=grid,
+            time_grid=times,
+            path_edges=_check_edges("free_path_bins",
+                                    default_bins() if free_path_bins is None else free_path_bins),
+            time_edges=_check_edges("free_time_bins",
+                                    default_bins() if free_time_bins is None else free_time_bins),
+        )
+        self._base = None      # totals merged in from other accumulators / files
+        self._live = True
+        self._cache = None
+        self._allocate()
+
+    # ------------------------------------------------------------------ state
+    def _allocate(self):
+        nt = self._opts["n_tracers"]
+        k = self._opts["max_lag"]
+        cap = max(k, self._opts["msd_max_collisions"]) + K.SUPERBLOCK
+        g = self._grids
+        self._layouts = [K.bins_layout(g[key]) for key in ("path_edges", "time_edges")]
+        self._seen = np.zeros(nt, np.int64)
+        self._counted = np.zeros(nt, np.int64)
+        self._last_time = np.full(nt, -np.inf)
+        self._origin_time = np.zeros(nt)
+        self._origin_pos = np.zeros((nt, 3))
+        self._ring = np.zeros((nt, cap, 3))
+        self._slot = np.zeros(nt, np.int64)
+        self._lag_sums = np.zeros((nt, k))
+        self._window_sums = np.zeros((nt, g["msd_grid"].size))
+        self._sums = np.zeros((nt, K.N_SUMS))
+        self._path_hist = np.zeros(g["path_edges"].size + 1, np.int64)
+        self._time_hist = np.zeros(g["time_edges"].size + 1, np.int64)
+        self._next_time = np.zeros(nt, np.int64)
+        self._time_r2 = np.zeros((nt, g["time_grid"].size))
+        self._time_n = np.zeros((nt, g["time_grid"].size), np.int64)
+
+    def _state_arrays(self):
+        return [v for k, v in vars(self).items() if isinstance(v, np.ndarray)]
+
+    @property
+    def memory_bytes(self) -> int:
+        """Bytes held by the per-tracer state: O(n_tracers x (K + N_max)), never O(events)."""
+        if not self._live:
+            return 0
+        return int(sum(a.nbytes for a in self._state_arrays()))
+
+    def reset(self):
+        """Forget every event and merged sum; returns self."""
+        self._base = None
+        self._live = True
+        self._cache = None
+        self._allocate()
+        return self
+
+    # ------------------------------------------------------------- streaming
+    def accumulate(self, events):
+        """Fold one chunk of events into the sums; returns self.
+
+        Rows of one tracer must come in time order (also across chunks); a
+        malformed chunk raises ValueError and leaves the accumulator unchanged.
+        """
+        if not self._live:
+            raise ValueError("this accumulator holds finished sums only (loaded, unpickled or "
+                             "finish()ed): it cannot continue tracer sequences; merge it into "
+                             "a live TracerAccumulator instead")
+        ev = _as_events(events)
+        n = len(ev)
+        if n == 0:
+            return self
+        nt = self._opts["n_tracers"]
+        code, row = K.validate_chunk(ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post,
+                                     nt, self._last_time)
+        if code != K.OK:
+            raise ValueError(self._describe_error(code, int(row), ev))
+        g = self._grids
+        K.process_events(ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post,
+                         self._opts["discard"], self._seen, self._counted, self._slot,
+                         self._last_time, self._origin_time, self._origin_pos, self._ring,
+                         self._lag_sums, g["msd_grid"], self._window_sums, self._sums,
+                         g["path_edges"], *self._layouts[0], self._path_hist,
+                         g["time_edges"], *self._layouts[1], self._time_hist,
+                         g["time_grid"], self._next_time, self._time_r2, self._time_n)
+        self._cache = None
+        return self
+
+    def compute(self, events):
+        """reset() then accumulate(events); ``events`` may be one chunk or an iterable of chunks."""
+        self.reset()
+        if isinstance(events, CollisionEvents) or hasattr(events, "tracer"):
+            return self.accumulate(events)
+        for chunk in events:
+            self.accumulate(chunk)
+        return self
+
+    def _describe_error(self, code, row, ev):
+        t = int(ev.tracer[row])
+        field = {K.E_TRACER_RANGE: ev.tracer, K.E_TIME_NAN: ev.time, K.E_TIME_ORDER: ev.time,
+                 K.E_POSITION_NAN: ev.position, K.E_VPRE_NAN: ev.v_pre, K.E_VPRE_ZERO: ev.v_pre,
+                 K.E_VPOST_NAN: ev.v_post, K.E_VPOST_ZERO: ev.v_post}[code]
+        previous = None
+        if code == K.E_TIME_ORDER:
+            earlier = np.flatnonzero(ev.tracer[:row] == t)
+            previous = ev.time[earlier[-1]] if earlier.size else self._last_time[t]
+        msg = _ERRORS[code].format(value=field[row], tracer=t, previous=previous,
+                                   n_tracers=self._opts["n_tracers"])
+        return f"invalid collision events, chunk row {row} (tracer {t}): {msg}"
+
+    # ------------------------------------------------------------ combining
+    def _compatible(self, other):
+        a, b = self._opts, other._opts
+        for key in ("max_lag", "discard"):
+            if a[key] != b[key]:
+                raise ValueError(f"cannot merge accumulators with different {key}: "
+                                 f"{a[key]} and {b[key]}")
+        for key, name in (("msd_grid", "msd_grid"), ("time_grid", "msd_times"),
+                          ("path_edges", "free_path_bins"), ("time_edges", "free_time_bins")):
+            if not np.array_equal(self._grids[key], other._grids[key]):
+                raise ValueError(f"cannot merge accumulators with different {name}")
+
+    def merge(self, other: "TracerAccumulator"):
+        """Add the finished sums of an independent accumulator (same options); returns self.
+
+        Exact: every result is a function of sums and counts, and sums add.
+        ``other`` may have a different n_tracers (its tracers are other tracers).
+        """
+        if not isinstance(other, TracerAccumulator):
+            raise ValueError(f"can only merge a TracerAccumulator, got {type(other).__name__}")
+        self._compatible(other)
+        t = other.totals()
+        self._base = t if self._base is None else est.add_totals(self._base, t)
+        self._cache = None
+        return self
+
+    def finish(self):
+        """Drop the per-tracer ring buffers, keep the sums (small, picklable); returns self."""
+        if self._live:
+            self._base = self.totals()
+            self._live = False
+            for name in list(vars(self)):
+                if isinstance(getattr(self, name), np.ndarray):
+                    setattr(self, name, None)
+                self._cache = None
+        return self
+
+    def __getstate__(self):
+        # Only the sums travel between processes (replica results), not O(tracers x K) rings.
+        return {"opts": self._opts, "grids": self._grids, "totals": self.totals()}
+
+    def __setstate__(self, state):
+        self._opts = state["opts"]
+        self._grids = state["grids"]
+        self._base = state["totals"]
+        self._live = False
+        self._cache = None
+
+    # ---------------------------------------------------------------- sums
+    def _reduce(self, sel=None):
+        """Totals of the live per-tracer state over the tracers ``sel`` (index array)."""
+        if sel is None:
+            sel = np.arange(self._opts["n_tracers"])
+        sel = np.ascontiguousarray(sel, dtype=np.int64)
+        lag_sums, window_sums = K.reduce_pair_sums(sel, self._counted, self._ring,
+                                                   self._lag_sums, self._grids["msd_grid"],
+                                                   self._window_sums)
+        counted = self._counted[sel]
+        nd = np.maximum(counted - 1, 0)
+        kmax = self._opts["max_lag"]
+        grid = self._grids["msd_grid"]
+        gt = self._grids["time_grid"].size
+        return dict(
+            tracers=np.int64(np.count_nonzero(counted)),
+            n_collisions=np.int64(counted.sum()),
+            n_free_paths=np.int64(nd.sum()),
+            n_discarded=np.int64(np.minimum(self._seen[sel], self._opts["discard"]).sum()),
+            lag_sums=lag_sums,
+            pair_counts=_tail_counts(nd, np.arange(1, kmax + 1) - 1),
+            window_sums=window_sums,
+            window_counts=_tail_counts(counted, grid),
+            sums=self._sums[sel].sum(axis=0),
+            path_hist=self._path_hist.copy(),
+            time_hist=self._time_hist.copy(),
+            time_r2=self._time_r2[sel].sum(axis=0),
+            time_n=self._time_n[sel].sum(axis=0),
+            time_counts=(self._next_time[sel][:, None] > np.arange(gt)[None, :]).sum(axis=0)
+            .astype(np.int64),
+            **self._grids,
+        )
+
+    def totals(self) -> dict:
+        """All sums and sample counts (plus the grids they live on): what merges add."""
+        if self._cache is None:
+            if self._live:
+                t = self._reduce()
+                self._cache = t if self._base is None else est.add_totals(t, self._base)
+            else:
+                self._cache = self._base
+        return self._cache
+
+    def estimate(self, name: str):
+        """One estimate by name (see analysis.estimators.ESTIMATORS)."""
+        return est.evaluate(name, self.totals())
+
+    def batch_estimate(self, name: str, n_batches: int = 10):
+        """QUICK LOOK ONLY: (value, SE) with the SE from a jackknife over groups of tracers.
+
+        "Batch means" inside one run: tracers are split into ``n_batches`` groups
+        (index mod n_batches) treated as independent.  Ignores correlations between
+        tracers through the shared gas; independent replicas (ReplicaEnsemble) are
+        the honest error bar.  Needs the live per-tracer state (no merged sums).
+        """
+        n_batches = _as_int("n_batches", n_batches, 2)
+        if not self._live or self._base is not None:
+            raise ValueError("batch_estimate needs a live accumulator without merged sums")
+        idx = np.arange(self._opts["n_tracers"])
+        parts = [self._reduce(idx[idx % n_batches == b]) for b in range(n_batches)]
+        # the histograms are global, not per tracer: give them to one part only
+        for p in parts[1:]:
+            p["path_hist"] = np.zeros_like(p["path_hist"])
+            p["time_hist"] = np.zeros_like(p["time_hist"])
+        return est.jackknife(name, parts)
+
+    # ------------------------------------------------------------ results
+    @property
+    def options(self) -> dict:
+        return dict(self._opts, msd_grid=self._grids["msd_grid"].tolist(),
+                    msd_times=self._grids["time_grid"].tolist() or None)
+
+    n_tracers = property(lambda self: self._opts["n_tracers"], doc="tracer slots")
+    max_lag = property(lambda self: self._opts["max_lag"], doc="K")
+    discard = property(lambda self: self._opts["discard"], doc="E")
+    msd_grid = property(lambda self: self._grids["msd_grid"].copy(), doc="window sizes N")
+    msd_times = property(lambda self: self._grids["time_grid"].copy(), doc="time grid")
+    free_path_bins = property(lambda self: self._grids["path_edges"].copy())
+    free_time_bins = property(lambda self: self._grids["time_edges"].copy())
+
+    @property
+    def n_collisions(self) -> int:
+        """Counted collisions (sample size of the velocity statistics)."""
+        return int(self.totals()["n_collisions"])
+
+    @property
+    def n_free_paths(self) -> int:
+        """Counted displacements r_i."""
+        return int(self.totals()["n_free_paths"])
+
+    @property
+    def n_discarded(self) -> int:
+        return int(self.totals()["n_discarded"])
+
+    @property
+    def tracers_with_collisions(self) -> int:
+        return int(self.totals()["tracers"])
+
+    @property
+    def pair_counts(self) -> np.ndarray:
+        """Number of pairs (r_i, r_{i+k-1}) behind each lag k."""
+        return self.totals()["pair_counts"].copy()
+
+    dot_products = property(lambda self: self.estimate("dot_products"), doc="<r1.rk>, k=1..K")
+    c = property(lambda self: self.estimate("c"), doc="c_k, k=1..K (Eq. ckDef); c[0] = 1")
+    ratios = property(lambda self: self.estimate("ratios"), doc="c_{k+1}/c_k, k=1..K-1")
+    mean_free_path = property(lambda self: self.estimate("mean_free_path"), doc="<r>")
+    mean_square_free_path = property(lambda self: self.estimate("mean_square_free_path"),
+                                     doc="<r^2>")
+    kappa = property(lambda self: self.estimate("kappa"), doc="<r^2>/(2<r>^2)")
+    msd_per_collision = property(lambda self: self.estimate("msd_per_collision"),
+                                 doc="sum_{k=1}^K c_k (Eq. ell2redSer)")
+    msd_series = property(lambda self: self.estimate("msd_series"),
+                          doc="finite-N MSD per collision from the c_k on msd_grid")
+    mean_free_time = property(lambda self: self.estimate("mean_free_time"))
+    mean_cos_theta = property(lambda self: self.estimate("mean_cos_theta"), doc="<cos theta12>")
+    mean_persistence_ratio = property(lambda self: self.estimate("mean_persistence_ratio"),
+                                      doc="<(v2/v1) cos theta12> (Eq. omega)")
+    velocity_ratio = property(lambda self: self.estimate("velocity_ratio"), doc="<v1/v2>")
+    mean_velocity_ratio = property(lambda self: self.estimate("mean_velocity_ratio"),
+                                   doc="<v1>/<v2>")
+    perseverance = property(lambda self: self.estimate("perseverance"),
+                            doc="measured <v1/v2><omega> (Eq. OmegaDef)")
+
+    @property
+    def msd_window(self):
+        """(N_grid, <R_N^2>/(N<r^2>)) measured directly on windows of N collisions."""
+        return self.msd_grid, self.estimate("msd_window")
+
+    @property
+    def msd_window_counts(self) -> np.ndarray:
+        return self.totals()["window_counts"].copy()
+
+    @property
+    def msd_time(self):
+        """(t_grid, <R^2(t)>, <N(t)>, samples) since each tracer's first counted collision.
+
+        The position at grid time t is interpolated linearly between the tracer's
+        consecutive collision positions in the events' ``time`` clock: exact when the
+        velocity is constant between collisions in that clock (EDMD, or DSMC in scaled
+        time without drift of the free flight), an approximation otherwise.
+        """
+        T = self.totals()
+        return (self.msd_times, self.estimate("msd_time"), self.estimate("collisions_time"),
+                T["time_counts"].copy())
+
+    @property
+    def free_path_distribution(self):
+        """(bin edges, pdf estimate) of the free path |r_i|."""
+        return self.free_path_bins, self.estimate("free_path_density")
+
+    @property
+    def free_time_distribution(self):
+        """(bin edges, pdf estimate) of the free time tau_i."""
+        return self.free_time_bins, self.estimate("free_time_density")
+
+    def to_dict(self) -> dict:
+        """Every result, JSON-ready (lists, NaN -> None)."""
+        T = self.totals()
+        t_grid, r2t, nt, ct = self.msd_time
+        out = dict(
+            options=self.options,
+            n_collisions=self.n_collisions, n_free_paths=self.n_free_paths,
+            n_discarded=self.n_discarded, tracers_with_collisions=self.tracers_with_collisions,
+            dot_products=self.dot_products, pair_counts=T["pair_counts"],
+            c=self.c, ratios=self.ratios,
+            mean_free_path=self.mean_free_path, mean_square_free_path=self.mean_square_free_path,
+            kappa=self.kappa, msd_per_collision=self.msd_per_collision,
+            msd_grid=self.msd_grid, msd_window=self.estimate("msd_window"),
+            msd_window_counts=T["window_counts"], msd_series=self.msd_series,
+            mean_free_time=self.mean_free_time,
+            mean_square_free_time=self.estimate("mean_square_free_time"),
+            mean_cos_theta=self.mean_cos_theta,
+            mean_persistence_ratio=self.mean_persistence_ratio,
+            velocity_ratio=self.velocity_ratio, mean_velocity_ratio=self.mean_velocity_ratio,
+            perseverance=self.perseverance,
+            mean_square_speed_pre=self.estimate("mean_square_speed_pre"),
+            mean_square_speed_post=self.estimate("mean_square_speed_post"),
+            msd_time_grid=t_grid, msd_time=r2t, collisions_time=nt, msd_time_counts=ct,
+            free_path_bins=self.free_path_bins, free_path_hist=T["path_hist"],
+            free_time_bins=self.free_time_bins, free_time_hist=T["time_hist"],
+        )
+        return jsonable(out)
+
+    # ---------------------------------------------------------------- HDF5
+    def save(self, group):
+        """Write options and sums into an h5py group (loadable with :meth:`load`)."""
+        group.attrs["format"] = FORMAT
+        group.attrs["format_version"] = FORMAT_VERSION
+        group.attrs["options"] = json.dumps(self._opts)
+        for key, value in self.totals().items():
+            if key in group:
+                del group[key]
+            group.create_dataset(key, data=np.asarray(value))
+        return group
+
+    @classmethod
+    def load(cls, group) -> "TracerAccumulator":
+        """A finished accumulator (sums only) from a group written by :meth:`save`."""
+        if group.attrs.get("format") != FORMAT:
+            raise ValueError(f"HDF5 group {getattr(group, 'name', group)!r} holds no "
+                             f"{FORMAT} data (format attribute missing)")
+        opts = json.loads(group.attrs["options"])
+        totals = {}
+        for key in group:
+            v = group[key][()]
+            totals[key] = v if isinstance(v, np.ndarray) and v.ndim else np.asarray(v)[()]
+        self = cls.__new__(cls)
+        self.__setstate__({"opts": opts,
+                           "grids": {k: np.asarray(totals[k]) for k in est.GRID_KEYS},
+                           "totals": totals})
+        return self
+
+    def __repr__(self):
+        state = "live" if self._live else "finished"
+        return (f"TracerAccumulator(n_tracers={self.n_tracers}, max_lag={self.max_lag}, "
+                f"discard={self.discard}, {state}, n_collisions={self.n_collisions})")
+
+
+def _tail_counts(n, m):
+    """sum over tracers of max(0, n_t - m) for each m (vectorised, exact integers)."""
+    n = np.asarray(n, dtype=np.int64)
+    m = np.asarray(m, dtype=np.int64)
+    ns = np.sort(n)
+    csum = np.concatenate(([0], np.cumsum(ns)))
+    first = np.searchsorted(ns, m, side="right")  # tracers with n_t > m
+    return (csum[-1] - csum[first]) - m * (ns.size - first)
+
+
+def _as_int(name, value, lo):
+    if isinstance(value, (bool, np.bool_)) or int(value) != value:
+        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
+    value = int(value)
+    if value < lo:
+        raise ValueError(f"{name} must be an integer >= {lo}, got {value}")
+    return value
+
+
+def _as_events(events) -> CollisionEvents:
+    if not isinstance(events, CollisionEvents):
+        try:
+            events = CollisionEvents(events.tracer, events.time, events.position,
+                                     events.v_pre, events.v_post)
+        except AttributeError:
+            raise ValueError(f"expected CollisionEvents (tracer, time, position, v_pre, v_post), "
+                             f"got {type(events).__name__}") from None
+    if not np.issubdtype(np.asarray(events.tracer).dtype, np.integer):
+        raise ValueError(f"tracer must be an integer array, got dtype "
+                         f"{np.asarray(events.tracer).dtype}")
+    for name in ("time", "position", "v_pre", "v_post"):
+        dt = np.asarray(getattr(events, name)).dtype
+        if not (np.issubdtype(dt, np.floating) or np.issubdtype(dt, np.integer)):
+            raise ValueError(f"{name} must be a real numeric array, got dtype {dt}")
+    return events.as_contiguous()
+
+
+def jsonable(obj):
+    """Plain-Python copy for json.dumps(allow_nan=False): arrays -> lists, NaN/inf -> None."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        f = float(obj)
+        return f if np.isfinite(f) else None
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj

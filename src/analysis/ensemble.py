@@ -1,0 +1,112 @@
+"""Estimates with error bars from M independent replicas (paper App. B).
+
+Values come from the pooled sums of all replicas; standard errors from the
+delete-one jackknife over replicas, for every estimate alike (plain means,
+ratios, kappa, MSD/N).  For the mean of a simple sum with equal-size replicas
+the jackknife SE is exactly the usual standard error of the mean of the
+replica means.  Per-replica scalars (e.g. ``temperature_ratio`` or ``a2``
+reported by a simulator) get the mean and the standard error of the mean over
+the replicas that report them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import estimators as est
+from .accumulator import TracerAccumulator, jsonable
+
+__all__ = ["ReplicaEnsemble"]
+
+# Keys of to_dict() that carry an estimate and its "_se" (API_CONTRACTS.md), in order.
+_REPORTED = ("c", "ratios", "msd_per_collision", "mean_free_path", "mean_square_free_path",
+             "kappa", "velocity_ratio", "mean_velocity_ratio", "mean_persistence_ratio",
+             "mean_cos_theta", "perseverance", "dot_products", "msd_window", "msd_series",
+             "mean_free_time")
+
+
+class ReplicaEnsemble:
+    """Independent replicas of one measurement, combined with jackknife error bars.
+
+    Parameters
+    ----------
+    accumulators : sequence of TracerAccumulator
+        One per independent replica (live or finished; same options).
+    scalars : sequence of dict or None, optional
+        Per-replica scalar results (e.g. ``{"temperature_ratio": ..., "a2": ...}``).
+    """
+
+    def __init__(self, accumulators, scalars=None):
+        accs = list(accumulators)
+        if not accs:
+            raise ValueError("ReplicaEnsemble needs at least one accumulator, got none")
+        for a in accs:
+            if not isinstance(a, TracerAccumulator):
+                raise ValueError(f"accumulators must be TracerAccumulator, got {type(a).__name__}")
+            accs[0]._compatible(a)
+        if scalars is None:
+            scalars = [None] * len(accs)
+        scalars = [dict(s) if s else {} for s in scalars]
+        if len(scalars) != len(accs):
+            raise ValueError(f"scalars must have one entry per accumulator ({len(accs)}), "
+                             f"got {len(scalars)}")
+        self._accs = accs
+        self._parts = [a.totals() for a in accs]
+        self._scalars = scalars
+
+    @property
+    def replicas(self) -> int:
+        return len(self._accs)
+
+    @property
+    def scalar_names(self) -> list:
+        names = []
+        for s in self._scalars:
+            names += [k for k in s if k not in names]
+        return names
+
+    def pooled(self) -> TracerAccumulator:
+        """One finished accumulator holding the pooled sums of all replicas."""
+        out = TracerAccumulator.__new__(TracerAccumulator)
+        out.__setstate__({"opts": dict(self._accs[0]._opts), "grids": self._accs[0]._grids,
+                          "totals": est.sum_totals(self._parts)})
+        return out
+
+    def estimate(self, name: str):
+        """(value, standard_error) of an estimate or of a per-replica scalar."""
+        if name in est.ESTIMATORS:
+            return est.jackknife(name, self._parts)
+        if name in self.scalar_names:
+            vals = np.array([np.nan if s.get(name) is None else float(s[name])
+                             for s in self._scalars])
+            vals = vals[np.isfinite(vals)]
+            if vals.size == 0:
+                return np.nan, np.nan
+            se = float(np.std(vals, ddof=1) / np.sqrt(vals.size)) if vals.size > 1 else np.nan
+            return float(np.mean(vals)), se
+        raise ValueError(f"unknown estimate {name!r}; choose one of "
+                         f"{sorted(est.ESTIMATORS) + self.scalar_names}")
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary: every reported estimate k with k_se, plus the scalars."""
+        T = est.sum_totals(self._parts)
+        out = {"replicas": self.replicas, "tracer_collisions": int(T["n_collisions"]),
+               "free_paths": int(T["n_free_paths"]), "max_lag": self._accs[0].max_lag,
+               "discard": self._accs[0].discard, "msd_grid": T["msd_grid"]}
+        for name in _REPORTED:
+            v, e = self.estimate(name)
+            out[name] = v
+            out[name + "_se"] = e
+        if T["time_grid"].size:
+            out["msd_time_grid"] = T["time_grid"]
+            for name in ("msd_time", "collisions_time"):
+                v, e = self.estimate(name)
+                out[name], out[name + "_se"] = v, e
+            out["msd_time_counts"] = T["time_counts"]
+        for name in self.scalar_names:
+            v, e = self.estimate(name)
+            out[name], out[name + "_se"] = v, e
+        return jsonable(out)
+
+    def __repr__(self):
+        return f"ReplicaEnsemble(replicas={self.replicas}, scalars={self.scalar_names})"

@@ -1,0 +1,440 @@
+"""analysis: streaming accumulator against brute force, exact walks and malformed input."""
+
+from __future__ import annotations
+
+import json
+import pickle
+
+import h5py
+import numpy as np
+import pytest
+
+from analysis import (CollisionEvents, ReplicaEnsemble, TracerAccumulator, default_bins,
+                      log_time_grid)
+from analysis.synthetic import persistent_walk, smoluchowski_walk
+
+
+# --------------------------------------------------------------------------- helpers
+def random_events(rng, n_tracers, n_per_tracer):
+    """Irregular histories (Gaussian steps, random times), rows of tracers interleaved."""
+    rows = []
+    for t in range(n_tracers):
+        n = int(n_per_tracer[t])
+        pos = rng.uniform(-5, 5, 3) + np.cumsum(rng.normal(size=(n, 3)), axis=0)
+        time = rng.uniform(0, 1) + np.cumsum(rng.exponential(1.0, n))
+        rows.append((np.full(n, t), time, pos, rng.normal(size=(n, 3)), rng.normal(size=(n, 3))))
+    ev = CollisionEvents(*(np.concatenate([r[i] for r in rows]) for i in range(5)))
+    # random interleaving that keeps each tracer's rows in time order: give every row a
+    # random key, sorted within the tracer, and merge all rows by key
+    key = rng.uniform(size=len(ev))
+    for t in range(n_tracers):
+        idx = np.flatnonzero(ev.tracer == t)
+        key[idx] = np.sort(key[idx])
+    order = np.argsort(key, kind="stable")
+    return CollisionEvents(ev.tracer[order], ev.time[order], ev.position[order],
+                           ev.v_pre[order], ev.v_post[order])
+
+
+def split(ev, cuts):
+    edges = [0, *cuts, len(ev)]
+    return [CollisionEvents(ev.tracer[a:b], ev.time[a:b], ev.position[a:b], ev.v_pre[a:b],
+                            ev.v_post[a:b]) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def brute_force(ev, n_tracers, K, grid, E, times, path_edges):
+    """Plain numpy, per tracer, straight from the definitions (NOTES.md "Estimators")."""
+    lag = np.zeros(K)
+    pairs = np.zeros(K)
+    win = np.zeros(len(grid))
+    wcount = np.zeros(len(grid))
+    r_sum = r2_sum = tau_sum = 0.0
+    n_paths = n_coll = 0
+    cos_s = om_s = v12_s = v1_s = v2_s = 0.0
+    t_r2 = np.zeros(len(times))
+    t_n = np.zeros(len(times))
+    t_c = np.zeros(len(times))
+    all_r = []
+    for t in range(n_tracers):
+        m = ev.tracer == t
+        P, T = ev.position[m][E:], ev.time[m][E:]
+        a, b = ev.v_pre[m][E:], ev.v_post[m][E:]
+        n_coll += len(P)
+        v1, v2 = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
+        cos = np.sum(a * b, axis=1) / (v1 * v2)
+        cos_s += cos.sum()
+        om_s += np.sum(v2 / v1 * cos)
+        v12_s += np.sum(v1 / v2)
+        v1_s += v1.sum()
+        v2_s += v2.sum()
+        if len(P) < 2:
+            continue
+        r = np.diff(P, axis=0)
+        n_paths += len(r)
+        rn = np.linalg.norm(r, axis=1)
+        all_r.append(rn)
+        r_sum += rn.sum()
+        r2_sum += np.sum(rn ** 2)
+        tau_sum += np.sum(np.diff(T))
+        for k in range(1, min(K, len(r)) + 1):
+            lag[k - 1] += np.sum(r[:len(r) - k + 1] * r[k - 1:])
+            pairs[k - 1] += len(r) - k + 1
+        for g, N in enumerate(grid):
+            if N < len(P):
+                win[g] += np.sum((P[N:] - P[:-N]) ** 2)
+                wcount[g] += len(P) - N
+        rel = T - T[0]
+        for g, tg in enumerate(times):
+            if rel[-1] >= tg:
+                q = np.array([np.interp(tg, rel, P[:, c]) for c in range(3)]) - P[0]
+                t_r2[g] += q @ q
+                t_n[g] += np.searchsorted(rel, tg, side="right") - 1
+                t_c[g] += 1
+    dots = lag / pairs
+    c = 2 * dots / dots[0]
+    c[0] = 1.0
+    hist, _ = np.histogram(np.concatenate(all_r), bins=path_edges)
+    return dict(dots=dots, pairs=pairs, c=c, msd_window=win / wcount / (grid * dots[0]),
+                r=r_sum / n_paths, r2=r2_sum / n_paths, tau=tau_sum / n_paths,
+                n_paths=n_paths, n_coll=n_coll, cos=cos_s / n_coll, omega=om_s / n_coll,
+                v12=v12_s / n_coll, v1v2=v1_s / v2_s, msd_time=t_r2 / t_c,
+                n_time=t_n / t_c, time_counts=t_c, hist=hist)
+
+
+OPTS = dict(max_lag=12, msd_max_collisions=20, msd_grid=np.array([1, 2, 3, 5, 8, 13, 20]),
+            discard=3, msd_times=log_time_grid(0.3, 60.0, 8),
+            free_path_bins=np.linspace(0, 6, 25))
+
+
+@pytest.fixture(scope="module")
+def small():
+    rng = np.random.default_rng(20261214)
+    nt = 9
+    counts = rng.integers(40, 90, nt)
+    counts[2] = 2   # fewer rows than the discard: contributes nothing
+    counts[5] = 4   # one counted collision: velocity statistics only, no free path
+    counts[7] = 5   # one free path
+    return nt, random_events(rng, nt, counts)
+
+
+# --------------------------------------------------------------------------- exactness
+def test_streaming_equals_brute_force(small):
+    nt, ev = small
+    acc = TracerAccumulator(nt, **OPTS)
+    for chunk in split(ev, [17, 18, 200, 333]):
+        acc.accumulate(chunk)
+    ref = brute_force(ev, nt, OPTS["max_lag"], OPTS["msd_grid"], OPTS["discard"],
+                      OPTS["msd_times"], OPTS["free_path_bins"])
+    close = dict(rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(acc.dot_products, ref["dots"], **close)
+    np.testing.assert_array_equal(acc.pair_counts, ref["pairs"])
+    np.testing.assert_allclose(acc.c, ref["c"], **close)
+    np.testing.assert_allclose(acc.ratios, ref["c"][1:] / ref["c"][:-1], **close)
+    np.testing.assert_allclose(acc.msd_window[1], ref["msd_window"], **close)
+    np.testing.assert_allclose(acc.msd_per_collision, ref["c"].sum(), **close)
+    np.testing.assert_allclose(acc.mean_free_path, ref["r"], **close)
+    np.testing.assert_allclose(acc.mean_square_free_path, ref["r2"], **close)
+    np.testing.assert_allclose(acc.kappa, ref["r2"] / (2 * ref["r"] ** 2), **close)
+    np.testing.assert_allclose(acc.mean_free_time, ref["tau"], **close)
+    assert acc.n_free_paths == ref["n_paths"] and acc.n_collisions == ref["n_coll"]
+    for name, key in (("mean_cos_theta", "cos"), ("mean_persistence_ratio", "omega"),
+                      ("velocity_ratio", "v12"), ("mean_velocity_ratio", "v1v2")):
+        np.testing.assert_allclose(getattr(acc, name), ref[key], **close)
+    np.testing.assert_allclose(acc.perseverance, ref["v12"] * ref["omega"], **close)
+    tg, r2t, n_t, counts = acc.msd_time
+    np.testing.assert_array_equal(counts, ref["time_counts"])
+    np.testing.assert_allclose(r2t, ref["msd_time"], **close)
+    np.testing.assert_allclose(n_t, ref["n_time"], **close)
+    edges, dens = acc.free_path_distribution
+    np.testing.assert_allclose(dens * np.diff(edges) * acc.n_free_paths, ref["hist"], **close)
+
+
+def test_chunking_gives_identical_sums(small):
+    nt, ev = small
+    whole = TracerAccumulator(nt, **OPTS).accumulate(ev).totals()
+    for cuts in ([1], [5, 6, 7, 300], list(range(1, len(ev), 13))):
+        acc = TracerAccumulator(nt, **OPTS)
+        for chunk in split(ev, cuts):
+            acc.accumulate(chunk)
+        for key, value in acc.totals().items():
+            np.testing.assert_array_equal(value, whole[key], err_msg=key)
+
+
+def test_merging_two_halves_equals_the_whole(small):
+    nt, ev = small
+    whole = TracerAccumulator(nt, **OPTS).accumulate(ev)
+    low = ev.tracer < 4
+    halves = [TracerAccumulator(nt, **OPTS).accumulate(CollisionEvents(
+        ev.tracer[m], ev.time[m], ev.position[m], ev.v_pre[m], ev.v_post[m])) for m in (low, ~low)]
+    merged = halves[0].merge(halves[1])
+    for key, value in merged.totals().items():
+        np.testing.assert_allclose(value, whole.totals()[key], rtol=1e-12, atol=1e-12, err_msg=key)
+    np.testing.assert_allclose(merged.c, whole.c, rtol=1e-12)
+
+
+def test_discard_is_per_tracer():
+    # tracer 0 has 3 rows, tracer 1 has 6: with discard=2 they keep 1 and 4 collisions
+    rng = np.random.default_rng(3)
+    ev = random_events(rng, 2, np.array([3, 6]))
+    acc = TracerAccumulator(2, max_lag=3, msd_max_collisions=3, discard=2).accumulate(ev)
+    assert acc.n_discarded == 4
+    assert acc.n_collisions == 1 + 4
+    assert acc.n_free_paths == 0 + 3
+    np.testing.assert_array_equal(acc.pair_counts, [3, 2, 1])
+    p = ev.position[ev.tracer == 1][2:]
+    r = np.diff(p, axis=0)
+    np.testing.assert_allclose(acc.dot_products[2], r[0] @ r[2], rtol=1e-14)
+    np.testing.assert_allclose(acc.mean_square_free_path, np.mean(np.sum(r * r, axis=1)),
+                               rtol=1e-14)
+
+
+def test_msd_time_interpolation_is_exact_for_straight_flights():
+    # one tracer at unit speed along x with collisions at t = 0, 1, 3, 6: x(t) = t
+    t = np.array([0.0, 1.0, 3.0, 6.0])
+    pos = np.zeros((4, 3))
+    pos[:, 0] = t
+    v = np.tile([1.0, 0.0, 0.0], (4, 1))
+    ev = CollisionEvents(np.zeros(4, np.int64), t + 10.0, pos, v, v)
+    acc = TracerAccumulator(1, max_lag=2, msd_max_collisions=2,
+                            msd_times=[0.5, 1.0, 2.5, 6.0, 7.0]).accumulate(ev)
+    grid, r2, n, counts = acc.msd_time
+    np.testing.assert_allclose(r2[:4], grid[:4] ** 2, rtol=1e-14)
+    np.testing.assert_array_equal(n[:4], [0, 1, 1, 3])
+    np.testing.assert_array_equal(counts, [1, 1, 1, 1, 0])
+    assert np.isnan(r2[4])
+
+
+@pytest.mark.parametrize("edges", [
+    default_bins(), np.linspace(0, 6, 25), np.logspace(-2, 1, 7),
+    np.array([0.5, 0.7, 3.0, 3.1, 9.0]),
+    np.sort(np.random.default_rng(5).uniform(0.01, 10, 40)), np.array([-1.0, 0.0, 2.0]),
+])
+def test_histogram_lookup_equals_searchsorted(edges):
+    from analysis import _kernels
+    rng = np.random.default_rng(6)
+    x = np.concatenate([rng.exponential(1.0, 5000), rng.uniform(-2, 12, 5000), edges,
+                        np.nextafter(edges, np.inf), np.nextafter(edges, -np.inf), [0.0]])
+    got = _kernels.bin_indices(np.asarray(edges, float), *_kernels.bins_layout(edges), x)
+    np.testing.assert_array_equal(got, np.searchsorted(edges, x, side="right"))
+
+
+# --------------------------------------------------------------------------- exact walks
+def _replicas(make, m, **opts):
+    return [TracerAccumulator(**opts).accumulate(make(np.random.default_rng(100 + i)))
+            for i in range(m)]
+
+
+def test_smoluchowski_walk():
+    """Fixed step l, fixed turning angle eps, uniform azimuth (freely rotating chain).
+
+    Exact: <r1.rk> = l^2 cos^(k-1) eps and <r^2> = l^2 (not the paper's 2 l0^2, which is
+    for exponential paths), hence c_k = 2 cos^(k-1) eps for k >= 2, and
+    <R_N^2>/(N<r^2>) = 1 + 2 sum_{k=1}^{N-1} (1 - k/N) x^k -> (1 + x)/(1 - x), x = cos eps.
+    Every collision turns by eps: <cos theta12> = x exactly.  Speeds iid U(1, 2):
+    <v1/v2> = E[s] E[1/s] = 1.5 ln 2, <omega> = 1.5 ln 2 x, <v1>/<v2> -> 1.
+    """
+    x, nt, n, K = 0.6, 100, 400, 24
+    accs = _replicas(lambda rng: smoluchowski_walk(rng, nt, n, 1.3, x), 10,
+                     n_tracers=nt, max_lag=K, msd_max_collisions=64, discard=5)
+    ens = ReplicaEnsemble(accs)
+    k = np.arange(1, K + 1)
+    exact_c = np.where(k == 1, 1.0, 2 * x ** (k - 1))
+    c, c_se = ens.estimate("c")
+    # c_2 is exact here (fixed angle): allow round-off on top of 4 SE
+    assert np.all(np.abs(c - exact_c)[1:8] < 4 * c_se[1:8] + 1e-12)
+    np.testing.assert_allclose(accs[0].mean_square_free_path, 1.3 ** 2, rtol=1e-12)
+    msd, msd_se = ens.estimate("msd_per_collision")
+    assert abs(msd - (1 + x) / (1 - x)) < 4 * msd_se
+    grid = accs[0].msd_grid
+    exact_n = np.array([1 + 2 * sum((1 - j / N) * x ** j for j in range(1, N)) for N in grid])
+    w, w_se = ens.estimate("msd_window")
+    assert np.all(np.abs(w - exact_n) < 4 * w_se + 1e-12)
+    np.testing.assert_allclose(w[0], 1.0, rtol=1e-12)
+    # the finite-N series from the c_k and the window measurement agree within error
+    s, s_se = ens.estimate("msd_series")
+    assert np.all(np.abs(s - w) < 4 * np.hypot(s_se, w_se) + 1e-12)
+    np.testing.assert_allclose(ens.estimate("mean_cos_theta")[0], x, rtol=1e-12)
+    for name, exact in (("velocity_ratio", 1.5 * np.log(2)), ("mean_velocity_ratio", 1.0),
+                        ("mean_persistence_ratio", 1.5 * np.log(2) * x)):
+        v, se = ens.estimate(name)
+        assert abs(v - exact) < 4 * se, (name, v, exact, se)
+
+
+def test_msd_against_time_of_a_constant_speed_smoluchowski_walk():
+    """Unit speed, fixed step l: collision n after the origin is at time n l exactly.
+
+    At t = (n + f) l (0 < f < 1): N(t) = n, R(t) = R_n + f r_{n+1}, so
+    <R^2(t)> = l^2 [n + 2 sum_{k=1}^{n-1} (n-k) x^k + 2 f sum_{k=1}^{n} x^k + f^2].
+    """
+    from analysis.synthetic import walk_events
+    x, l, nt, n = 0.6, 1.3, 100, 40
+    nf = [(0, 0.5), (1, 0.25), (3, 0.5), (7, 0.75), (20, 0.5)]
+    grid = np.array([(k + f) * l for k, f in nf])
+
+    def make(rng):
+        shape = (nt, n + 2)
+        return walk_events(rng, nt, n, np.full(shape, l), np.full((nt, n + 1), x), np.ones(shape))
+
+    accs = _replicas(make, 10, n_tracers=nt, max_lag=4, msd_max_collisions=4, discard=3,
+                     msd_times=grid)
+    ens = ReplicaEnsemble(accs)
+    np.testing.assert_allclose(ens.estimate("collisions_time")[0], [k for k, _ in nf])
+    exact = np.array([l * l * (k + 2 * sum((k - j) * x ** j for j in range(1, k))
+                               + 2 * f * sum(x ** j for j in range(1, k + 1)) + f * f)
+                      for k, f in nf])
+    r2, se = ens.estimate("msd_time")
+    assert np.all(np.abs(r2 - exact) < 4 * se + 1e-12), (r2, exact, se)
+    assert accs[0].msd_time[3].tolist() == [nt] * len(nf)
+
+
+def test_persistent_walk():
+    """Exponential free paths (mean lambda), cos(turn) ~ U(2mu-1, 1), lengths independent of angles.
+
+    Exact: <r^2> = 2 lambda^2, <r1.rk> = lambda^2 mu^(k-1), so c_k = mu^(k-1) (k >= 1),
+    kappa = 1, <R_N^2>/(N<r^2>) -> 1/(1 - mu).
+    """
+    mu, nt, n, K = 0.5, 100, 400, 24
+    edges = np.linspace(0.0, 3.5, 15)
+    accs = _replicas(lambda rng: persistent_walk(rng, nt, n, 0.7, mu), 10,
+                     n_tracers=nt, max_lag=K, msd_max_collisions=64, free_path_bins=edges,
+                     free_time_bins=edges)
+    ens = ReplicaEnsemble(accs)
+    c, c_se = ens.estimate("c")
+    assert np.all(np.abs(c - mu ** np.arange(K))[1:8] < 4 * c_se[1:8])
+    r, r_se = ens.estimate("ratios")
+    assert np.all(np.abs(r - mu)[:3] < 4 * r_se[:3])
+    kap, kap_se = ens.estimate("kappa")
+    assert abs(kap - 1.0) < 4 * kap_se
+    msd, msd_se = ens.estimate("msd_per_collision")
+    assert abs(msd - 1 / (1 - mu)) < 4 * msd_se
+    lam, lam_se = ens.estimate("mean_free_path")
+    assert abs(lam - 0.7) < 4 * lam_se
+    mct, mct_se = ens.estimate("mean_cos_theta")
+    assert abs(mct - mu) < 4 * mct_se
+    # free paths (and free times: unit speed) are exponential with mean 0.7
+    exact = (np.exp(-edges[:-1] / 0.7) - np.exp(-edges[1:] / 0.7)) / np.diff(edges)
+    for name in ("free_path_density", "free_time_density"):
+        dens, dens_se = ens.estimate(name)
+        assert np.all(np.abs(dens - exact) < 4 * dens_se), name
+    # quick-look batch means inside one run bracket the truth too
+    v, se = accs[0].batch_estimate("kappa", n_batches=10)
+    assert abs(v - 1.0) < 5 * se
+
+
+# --------------------------------------------------------------------------- errors
+def test_jackknife_se_equals_plain_se_for_equal_size_replicas():
+    accs = _replicas(lambda rng: persistent_walk(rng, 20, 50, 1.0, 0.3), 7,
+                     n_tracers=20, max_lag=4, msd_max_collisions=4)
+    assert len({a.n_collisions for a in accs}) == 1
+    means = np.array([a.mean_cos_theta for a in accs])
+    v, se = ReplicaEnsemble(accs).estimate("mean_cos_theta")
+    np.testing.assert_allclose(v, means.mean(), rtol=1e-12)
+    np.testing.assert_allclose(se, means.std(ddof=1) / np.sqrt(len(means)), rtol=1e-10)
+
+
+def test_ensemble_scalars_and_json():
+    accs = _replicas(lambda rng: persistent_walk(rng, 10, 30, 1.0, 0.3), 3,
+                     n_tracers=10, max_lag=8, msd_max_collisions=8)
+    ens = ReplicaEnsemble(accs, scalars=[{"temperature_ratio": 1.0, "a2": 0.1},
+                                         {"temperature_ratio": 2.0, "a2": None}, None])
+    d = ens.to_dict()
+    json.dumps(d, allow_nan=False)
+    assert d["replicas"] == 3 and d["tracer_collisions"] == sum(a.n_collisions for a in accs)
+    assert d["temperature_ratio"] == 1.5 and d["temperature_ratio_se"] == pytest.approx(0.5)
+    assert d["a2"] == 0.1 and d["a2_se"] is None
+    for key in ("c", "c_se", "ratios", "ratios_se", "msd_per_collision", "msd_per_collision_se",
+                "mean_free_path", "mean_free_path_se", "mean_square_free_path",
+                "mean_square_free_path_se", "kappa", "kappa_se", "velocity_ratio",
+                "velocity_ratio_se", "mean_velocity_ratio", "mean_velocity_ratio_se",
+                "mean_persistence_ratio", "mean_persistence_ratio_se", "mean_cos_theta",
+                "mean_cos_theta_se"):
+        assert key in d, key
+    assert isinstance(d["c"], list) and len(d["c"]) == 8
+
+
+def test_to_dict_save_load_and_pickle(tmp_path, small):
+    nt, ev = small
+    acc = TracerAccumulator(nt, **OPTS).accumulate(ev)
+    d = acc.to_dict()
+    json.dumps(d, allow_nan=False)
+    with h5py.File(tmp_path / "a.h5", "w") as f:
+        acc.save(f.create_group("analysis"))
+    with h5py.File(tmp_path / "a.h5", "r") as f:
+        back = TracerAccumulator.load(f["analysis"])
+    assert back.to_dict() == d
+    clone = pickle.loads(pickle.dumps(acc))
+    assert clone.to_dict() == d
+    assert len(pickle.dumps(acc)) < 0.5 * acc.memory_bytes + 20000
+    with pytest.raises(ValueError, match="finished sums"):
+        clone.accumulate(ev)
+    np.testing.assert_array_equal(clone.reset().accumulate(ev).dot_products, acc.dot_products)
+    clone = pickle.loads(pickle.dumps(acc))
+    # finished accumulators still merge exactly
+    both = TracerAccumulator(nt, **OPTS).merge(back).merge(clone)
+    np.testing.assert_allclose(both.dot_products, acc.dot_products, rtol=1e-14)
+    assert both.n_collisions == 2 * acc.n_collisions
+
+
+def test_empty_accumulator_gives_nan_not_errors():
+    acc = TracerAccumulator(3, max_lag=4, msd_max_collisions=4)
+    assert np.all(np.isnan(acc.c)) and np.isnan(acc.kappa) and acc.n_collisions == 0
+    json.dumps(acc.to_dict(), allow_nan=False)
+
+
+def _one(**override):
+    base = dict(tracer=np.array([0, 0]), time=np.array([0.0, 1.0]), position=np.zeros((2, 3)),
+                v_pre=np.ones((2, 3)), v_post=np.ones((2, 3)))
+    base.update(override)
+    return base
+
+
+@pytest.mark.parametrize("override, match", [
+    (dict(time=np.array([1.0, 0.5])), "backwards"),
+    (dict(time=np.array([0.0, np.nan])), "time is not finite"),
+    (dict(position=np.array([[0, 0, 0], [np.inf, 0, 0]], float)), "position is not finite"),
+    (dict(v_pre=np.array([[1, 1, 1], [np.nan, 0, 0]], float)), "v_pre is not finite"),
+    (dict(v_post=np.zeros((2, 3))), "v_post is zero"),
+    (dict(tracer=np.array([0, 5])), "out of range"),
+    (dict(tracer=np.array([0.0, 1.0])), "integer"),
+])
+def test_malformed_chunks_raise_and_change_nothing(override, match):
+    acc = TracerAccumulator(2, max_lag=2, msd_max_collisions=2)
+    before = {k: np.copy(v) for k, v in acc.totals().items()}
+    with pytest.raises(ValueError, match=match):
+        acc.accumulate(CollisionEvents(**_one(**override)))
+    for key, value in acc.totals().items():
+        np.testing.assert_array_equal(value, before[key])
+    acc.accumulate(CollisionEvents(**_one()))  # still usable
+
+
+def test_time_order_is_checked_across_chunks():
+    acc = TracerAccumulator(1, max_lag=2, msd_max_collisions=2)
+    acc.accumulate(CollisionEvents(**_one()))
+    with pytest.raises(ValueError, match="previous collision was at 1.0"):
+        acc.accumulate(CollisionEvents(**_one(time=np.array([0.5, 2.0]))))
+
+
+def test_wrong_shapes_and_parameters_raise():
+    with pytest.raises(ValueError, match="position must have shape"):
+        CollisionEvents(np.zeros(2, np.int64), np.zeros(2), np.zeros((2, 2)), np.ones((2, 3)),
+                        np.ones((2, 3)))
+    with pytest.raises(ValueError, match="expected CollisionEvents"):
+        TracerAccumulator(2).accumulate(np.zeros((3, 13)))
+    for kw, match in ((dict(n_tracers=0), "n_tracers"), (dict(n_tracers=2, max_lag=0), "max_lag"),
+                      (dict(n_tracers=2, discard=-1), "discard"),
+                      (dict(n_tracers=2, msd_times=[1.0, 0.5]), "msd_times"),
+                      (dict(n_tracers=2, msd_grid=[1, 300]), "msd_grid"),
+                      (dict(n_tracers=2, free_path_bins=[1.0]), "free_path_bins")):
+        with pytest.raises(ValueError, match=match):
+            TracerAccumulator(**kw)
+    a = TracerAccumulator(2, max_lag=4)
+    with pytest.raises(ValueError, match="max_lag"):
+        a.merge(TracerAccumulator(2, max_lag=5))
+
+
+def test_memory_is_per_tracer_not_per_event():
+    acc = TracerAccumulator(1000)  # defaults: K = 192, N_max = 256
+    per_tracer = acc.memory_bytes / 1000
+    assert per_tracer < 12_000  # => 1e5 tracers < 1.2 GB of state
+    before = acc.memory_bytes
+    acc.accumulate(smoluchowski_walk(np.random.default_rng(0), 1000, 50, 1.0, 0.5))
+    assert acc.memory_bytes == before
