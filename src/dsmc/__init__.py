@@ -1,1 +1,18 @@
-"""dsmc"""
+"""dsmc: thermostatted homogeneous DSMC of the HCS with tracer test particles (paper, App. B).
+
+The gas is the exact N-particle Markov-jump (Kac) process of the homogeneous
+Boltzmann equation for inelastic hard spheres; tracers are test particles
+whose collisions have exact times and whose positions follow the exact HCS
+free flights.  See :mod:`dsmc.simulation` for the model and the units.
+
+>>> from dsmc import DSMCParameters, simulate
+>>> p = DSMCParameters(alpha=0.8, alpha0=0.8, gas_particles=2000, tracers=200, max_lag=8)
+>>> acc, scalars = simulate(p, seed=1, tracer_collisions=20000)
+"""
+
+from .simulation import (UNITS, DSMCParameters, DSMCState, equilibration_collisions,
+                         initial_state, simulate)
+from .replicas import default_max_lag, run, run_point
+
+__all__ = ["DSMCParameters", "DSMCState", "simulate", "initial_state", "UNITS",
+           "equilibration_collisions", "run", "run_point", "default_max_lag"]

@@ -1,0 +1,205 @@
+"""DSMC throughput: gas and tracer collisions per second per core, and time to SE(c2/c1) <= 5e-4.
+
+    .venv/bin/python benchmarks/bench_dsmc.py            # ~2-4 min
+    .venv/bin/python benchmarks/bench_dsmc.py --quick    # ~30 s
+
+Figures (single process = one core unless stated):
+  gas_collisions_per_s      the gas alone (no tracers), N_gas = default
+  tracer_kernel_per_s       tracer collisions/s of the kernel alone (events made, no analysis)
+  analysis_ns_per_event     the analysis accumulator alone, on recorded DSMC events
+  tracer_with_analysis_per_s  tracer collisions/s of a full replica (kernel + analysis), the gas's
+                            own collisions paid separately (subtracted at the gas-only rate)
+  replica_collisions_per_s  gas + tracer collisions/s of a full replica (everything)
+  time_to_se                wall seconds of `run_point` (all cores) to reach SE(c2/c1) <= 5e-4
+                            at alpha = alpha0 = 0.8, m0 = m, sigma0 = sigma, 10 replicas
+Appends one record to benchmarks/results/dsmc.json.  CPU time (process_time) is used for
+per-core rates, so other load on the machine inflates them less than wall time would.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def gas_rate(n_gas, seconds):
+    from dsmc import DSMCParameters, initial_state
+    from dsmc.simulation import _Buffers, _run_kernel
+
+    p = DSMCParameters(alpha=0.8, alpha0=0.8, gas_particles=n_gas, tracers=1)
+    st = initial_state(p, 1)
+    st.params[1] = 0.0  # no tracer candidates
+    buf = _Buffers(16)
+    _run_kernel(st, p, buf, 1 << 62, 10 * n_gas, False)
+    n0, t0 = st.gas_collisions, time.process_time()
+    while time.process_time() - t0 < seconds:
+        _run_kernel(st, p, buf, 1 << 62, 2_000_000, False)
+    return (st.gas_collisions - n0) / (time.process_time() - t0)
+
+
+def tracer_kernel_rate(n_gas, n_tr, seconds, g_rate):
+    """Tracer collisions/s of the kernel with events written (gas share subtracted)."""
+    from dsmc import DSMCParameters, initial_state
+    from dsmc.simulation import _Buffers, _run_kernel
+
+    p = DSMCParameters(alpha=0.8, alpha0=0.8, gas_particles=n_gas, tracers=n_tr)
+    st = initial_state(p, 2)
+    buf = _Buffers(1 << 15)
+    _run_kernel(st, p, buf, 1 << 62, 5 * n_gas, False)
+    g0, n0, t0 = st.gas_collisions, st.tracer_collisions, time.process_time()
+    events = []
+    while time.process_time() - t0 < seconds:
+        k = _run_kernel(st, p, buf, 1 << 15, 1 << 62, True)
+        if len(events) < 8:
+            ev = buf.events.head(k)
+            events.append(type(ev)(*(a.copy() for a in (ev.tracer, ev.time, ev.position,
+                                                          ev.v_pre, ev.v_post))))
+    cpu = time.process_time() - t0
+    gas = st.gas_collisions - g0
+    tr = st.tracer_collisions - n0
+    return tr / max(1e-9, cpu - gas / g_rate), events, p
+
+
+def analysis_cost(events, p, max_lag):
+    from analysis import TracerAccumulator
+
+    acc = TracerAccumulator(p.tracers, max_lag=max_lag, msd_max_collisions=2 * max_lag)
+    acc.accumulate(events[0])
+    t0 = time.process_time()
+    n = 0
+    for ev in events[1:]:
+        acc.accumulate(ev)
+        n += len(ev)
+    return (time.process_time() - t0) / n * 1e9
+
+
+def replica_rate(n_gas, n_tr, collisions, g_rate):
+    from dsmc import DSMCParameters, simulate
+
+    p = DSMCParameters(alpha=0.8, alpha0=0.8, gas_particles=n_gas, tracers=n_tr, max_lag=26,
+                       msd_max_collisions=52)
+    t0 = time.process_time()
+    acc, s = simulate(p, 3, collisions)
+    cpu = time.process_time() - t0
+    gas = s["gas_collisions"] + s["equilibration_gas_collisions"]
+    tr = s["counted_tracer_collisions"] + s["equilibration_tracer_collisions"]
+    return {"replica_collisions_per_s": (gas + tr) / cpu,
+            "tracer_with_analysis_per_s": tr / max(1e-9, cpu - gas / g_rate),
+            "replica_gas_collisions": gas, "replica_tracer_collisions": tr, "replica_cpu_s": cpu,
+            "accumulator_bytes": acc.memory_bytes}
+
+
+def time_to_se(target, quick):
+    """Wall time of the first run_point whose jackknife SE(c2/c1) <= target.
+
+    Budgets grow by (SE/target)^2 x 1.2 from a first guess; the SE from 10
+    replicas scatters by ~25%, so one pilot's extrapolation is not trusted.
+    """
+    from dsmc.replicas import run_point
+
+    budget = 2_000_000 if quick else 8_000_000
+    tries = []
+    for attempt in range(4):
+        t = time.perf_counter()
+        out = run_point(0.8, 0.8, tracer_collisions=budget, replicas=10, seed=11 + attempt,
+                        quiet=True)
+        w = time.perf_counter() - t
+        se = out["ratios_se"][0]
+        tries.append({"tracer_collisions": budget, "se": se, "wall_s": w,
+                      "c2_c1": out["ratios"][0]})
+        if se <= target or quick:
+            break
+        budget = int(budget * (se / target) ** 2 * 1.2)
+    rec = {"tries": tries, "target": target}
+    last = tries[-1]
+    if last["se"] <= target:
+        rec["time_to_se_s"] = last["wall_s"]
+        rec["achieved_se"] = last["se"]
+        rec["collisions_for_target"] = last["tracer_collisions"]
+    else:
+        rec["time_to_se_estimated_s"] = last["wall_s"] * (last["se"] / target) ** 2
+    return rec
+
+
+def memory_1e5_tracers():
+    """Peak RSS of one replica with 10^5 tracers at the default K (192), in a child process."""
+    import subprocess
+    code = ("import resource\n"
+            "from dsmc import DSMCParameters, simulate\n"
+            "p = DSMCParameters(alpha=0.8, alpha0=0.8, tracers=100000)\n"
+            "simulate(p, 1, p.min_tracer_collisions())\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    return int(r.stdout.strip().splitlines()[-1]) * 1024 if r.returncode == 0 else None
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--no-memory", action="store_true", help="skip the 10^5-tracer memory run")
+    args = ap.parse_args(argv)
+    from dsmc import DSMCParameters
+
+    n_gas = DSMCParameters(alpha=1, alpha0=1).gas_particles
+    secs = 2.0 if args.quick else 6.0
+    load0 = os.getloadavg()
+    rec = {"date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+           "command": "python benchmarks/bench_dsmc.py" + (" --quick" if args.quick else ""),
+           "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
+           "load_average_start": load0, "gas_particles": n_gas}
+    g = gas_rate(n_gas, secs)
+    rec["gas_collisions_per_s"] = g
+    print(f"gas alone, N_gas={n_gas}: {g / 1e6:.2f} M collisions/s per core", flush=True)
+    n_tr = 20000
+    tk, events, p = tracer_kernel_rate(n_gas, n_tr, secs, g)
+    rec["tracer_kernel_per_s"] = tk
+    print(f"tracer kernel (events written, gas subtracted), N_tr={n_tr}: {tk / 1e6:.2f} M/s",
+          flush=True)
+    for K in (26, 192):
+        ns = analysis_cost(events, p, K)
+        rec[f"analysis_ns_per_event_K{K}"] = ns
+        print(f"analysis alone, K={K}: {ns:.0f} ns per event", flush=True)
+    rr = replica_rate(n_gas, n_tr, 2_000_000 if args.quick else 6_000_000, g)
+    rec.update(rr)
+    print(f"full replica (alpha=0.8, K=26): {rr['replica_collisions_per_s'] / 1e6:.2f} M "
+          f"collisions/s per core (gas + tracer); tracer incl. analysis "
+          f"{rr['tracer_with_analysis_per_s'] / 1e6:.2f} M/s", flush=True)
+    ts = time_to_se(5e-4, args.quick)
+    rec["time_to_se"] = ts
+    print("time to SE(c2/c1) <= 5e-4 at alpha=0.8 (10 replicas, all cores): "
+          + (f"{ts['time_to_se_s']:.0f} s (achieved SE {ts['achieved_se']:.2e}, "
+             f"{ts['collisions_for_target']:,} tracer collisions)" if "time_to_se_s" in ts else
+             f"~{ts['time_to_se_estimated_s']:.0f} s estimated from a pilot"), flush=True)
+    if not args.no_memory and not args.quick:
+        rss = memory_1e5_tracers()
+        rec["peak_rss_bytes_1e5_tracers_K192"] = rss
+        print(f"peak RSS, one replica with 10^5 tracers at K=192: "
+              f"{'failed' if rss is None else f'{rss / 2**30:.2f} GiB'}", flush=True)
+    rec["load_average_end"] = os.getloadavg()
+    os.makedirs(os.path.join(HERE, "results"), exist_ok=True)
+    path = os.path.join(HERE, "results", "dsmc.json")
+    history = []
+    if os.path.exists(path):
+        try:
+            with open(path) as f:
+                history = json.load(f)
+        except (OSError, ValueError):
+            history = []
+    history.append(rec)
+    with open(path, "w") as f:
+        json.dump(history, f, indent=1)
+    print(f"appended to {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,565 @@
+"""Numba kernels of the homogeneous DSMC (private; the public layer is ``dsmc.simulation``).
+
+The state is a handful of arrays (see :class:`dsmc.simulation.DSMCState`); every
+kernel here is a pure function of those arrays, so a run is fixed bit for bit
+by its seed.  Units (set by the public layer): m = sigma = 1, lengths in units
+of the Maxwell mean free path, the reference temperature T_ref = 1/2.
+
+Indices of the scalar state ``fs`` (float64) and ``ic`` (int64) are the
+module-level constants below.
+
+Why the scheme is exact (no time step, no majorant violation): the gas is a
+Kac / Markov-jump process.  Candidate ordered gas pairs (i, j) arrive as a
+Poisson stream of total rate ``N n pi sigma^2 vmax``; a candidate survives the
+first test with probability |v_i|/vmax and the second with |g|/(|v_i|+|v_j|),
+so each unordered pair collides at rate ``n pi sigma^2 |g| / (N-1)`` exactly
+(the two orderings add |v_i| + |v_j|, which the second test divides out).
+``vmax`` is a rigorous bound: raised whenever a post-collision speed exceeds
+it, recomputed tightly at every rescale.  Tracer candidates (k, j) arrive in
+the same merged stream at rate ``N_tr n pi sigma_bar^2 (Vmax + vmax)`` with
+tests (|V_k|+|v_j|)/(Vmax+vmax) and |g|/(|V_k|+|v_j|).  The two-stage test
+costs two speed loads per rejected candidate instead of two velocity loads.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+# ---- scalar state -----------------------------------------------------------
+F_VMAX = 0        # bound on gas speeds (current units)
+F_UMAX = 1        # bound on tracer speeds (epoch units: current = LAMBDA * epoch)
+F_LAMBDA = 2      # current tracer velocity = LAMBDA * stored tracer velocity
+F_W = 3           # tracer clock: epoch-unit physical time (positions += u dW)
+F_TIME = 4        # thermostat-frame (scaled) time, units ell / v_th(T_ref)
+F_E2 = 5          # sum of |v|^2 over the gas (current units), kept incrementally
+F_E2REF = 6       # sum of |v|^2 the gas has at T_ref (3 N T_ref / m)
+N_F = 7
+
+I_GAS = 0         # accepted gas-gas collisions
+I_TR = 1          # accepted tracer-gas collisions
+I_CAND_GAS = 2    # gas candidates (first stage)
+I_CAND_TR = 3     # tracer candidates (first stage)
+I_PAIR_GAS = 4    # gas candidates that reached the |g| test
+I_PAIR_TR = 5     # tracer candidates that reached the |g| test
+I_RESCALES = 6    # velocity rescalings of the gas
+I_RENORM = 7      # tracer-unit renormalisations (LAMBDA reset)
+I_NEXT_RESCALE = 8  # value of I_GAS at which the next rescale happens
+I_VIOLATIONS = 9  # majorant violations (stays 0: the bounds are rigorous)
+N_I = 10
+
+_LAMBDA_RENORM = 1e100
+_PROD_FLUSH = 1e-250
+
+
+# ---- random numbers: splitmix64, one uint64 of state kept in a register ------
+# (Steele, Lea & Flood 2014; passes BigCrush; period 2^64, far beyond a run.)
+# Kernels load the state from ``rng[0]`` once, thread it through the inlined
+# helpers below as a plain integer and store it back on return.
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+@numba.njit(cache=True)
+def seed_rng(seed):
+    """The uint64[1] generator state for an integer seed (mixed once)."""
+    s = np.empty(1, dtype=np.uint64)
+    x = np.uint64(seed) * _GOLDEN + np.uint64(1)
+    x = (x ^ (x >> np.uint64(30))) * _M1
+    x = (x ^ (x >> np.uint64(27))) * _M2
+    s[0] = x ^ (x >> np.uint64(31))
+    return s
+
+
+@numba.njit(inline="always")
+def _next(st):
+    st = st + _GOLDEN
+    z = st
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31)), st
+
+
+@numba.njit(inline="always")
+def _uniform(st):
+    """Uniform in [0, 1)."""
+    z, st = _next(st)
+    return float(z >> np.uint64(11)) * 1.1102230246251565e-16, st
+
+
+@numba.njit(inline="always")
+def _uniform_pos(st):
+    """Uniform in (0, 1] (safe for log)."""
+    z, st = _next(st)
+    return float((z >> np.uint64(11)) + np.uint64(1)) * 1.1102230246251565e-16, st
+
+
+@numba.njit(inline="always")
+def _randint(st, n):
+    """Uniform integer in [0, n) (bias < n / 2^53)."""
+    u, st = _uniform(st)
+    return int(u * n), st
+
+
+@numba.njit(inline="always")
+def _unit_vector(st):
+    """Isotropic unit vector (Marsaglia 1972, no trigonometry)."""
+    while True:
+        x, st = _uniform(st)
+        y, st = _uniform(st)
+        x = 2.0 * x - 1.0
+        y = 2.0 * y - 1.0
+        q = x * x + y * y
+        if q < 1.0:
+            break
+    r = 2.0 * math.sqrt(1.0 - q)
+    return x * r, y * r, 1.0 - 2.0 * q, st
+
+
+@numba.njit(cache=True)
+def maxwellian(rng, n, variance):
+    """n x 3 Gaussian velocities of the given per-component variance (Box-Muller)."""
+    st = rng[0]
+    out = np.empty((n, 3))
+    sd = math.sqrt(variance)
+    flat = out.reshape(-1)
+    for i in range(0, 3 * n, 2):
+        u1, st = _uniform_pos(st)
+        u2, st = _uniform(st)
+        r = sd * math.sqrt(-2.0 * math.log(u1))
+        flat[i] = r * math.cos(2.0 * math.pi * u2)
+        if i + 1 < 3 * n:
+            flat[i + 1] = r * math.sin(2.0 * math.pi * u2)
+    rng[0] = st
+    return out
+
+
+# ---- the collision rules (App. B) --------------------------------------------
+# For hard spheres, drawing sigma with weight (sigma.g) Theta(sigma.g) is the
+# same as drawing the reflected relative velocity direction e isotropically:
+# sigma = (g_hat - e)/|g_hat - e| has exactly that weight, and then
+# (g.sigma) sigma = (g - |g| e)/2.  We use the right-hand side: no basis
+# construction, no trigonometry, and the App. B rule is applied literally.
+
+@numba.njit(cache=True)
+def _gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st):
+    """v_i -> v_i - (1+alpha)/2 (g.s)s, v_j -> v_j + (1+alpha)/2 (g.s)s.
+
+    Returns (change of sum |v|^2, larger new speed, rng state).
+    """
+    ex, ey, ez, st = _unit_vector(st)
+    c = 0.5 * half_1pa  # (1+alpha)/2 times the 1/2 of (g.s)s = (g - |g|e)/2
+    dx = c * (gx - gn * ex)
+    dy = c * (gy - gn * ey)
+    dz = c * (gz - gn * ez)
+    old = gs[i] * gs[i] + gs[j] * gs[j]
+    gv[i, 0] -= dx
+    gv[i, 1] -= dy
+    gv[i, 2] -= dz
+    gv[j, 0] += dx
+    gv[j, 1] += dy
+    gv[j, 2] += dz
+    si2 = gv[i, 0] ** 2 + gv[i, 1] ** 2 + gv[i, 2] ** 2
+    sj2 = gv[j, 0] ** 2 + gv[j, 1] ** 2 + gv[j, 2] ** 2
+    si = math.sqrt(si2)
+    sj = math.sqrt(sj2)
+    gs[i] = si
+    gs[j] = sj
+    return si2 + sj2 - old, max(si, sj), st
+
+
+@numba.njit(inline="always")
+def _gas_candidate(gv, gs, n_gas, vmax, st):
+    """One gas candidate: (i, j, gx, gy, gz, |g|, st); i = -2 / -1 if the first / second test rejects."""
+    i, st = _randint(st, n_gas)
+    si = gs[i]
+    u, st = _uniform(st)
+    if u * vmax >= si:
+        return -2, 0, 0.0, 0.0, 0.0, 0.0, st
+    j, st = _randint(st, n_gas - 1)
+    if j >= i:
+        j += 1
+    gx = gv[i, 0] - gv[j, 0]
+    gy = gv[i, 1] - gv[j, 1]
+    gz = gv[i, 2] - gv[j, 2]
+    gn = math.sqrt(gx * gx + gy * gy + gz * gz)
+    u, st = _uniform(st)
+    if u * (si + gs[j]) >= gn:
+        return -1, 0, 0.0, 0.0, 0.0, 0.0, st
+    return i, j, gx, gy, gz, gn, st
+
+
+@numba.njit(inline="always")
+def _tracer_candidate(gv, gs, tu, ts, n_gas, n_tr, lam, bound, st):
+    """One tracer candidate (k, j, gx, gy, gz, |g|, st), current units; k = -2 / -1 as for the gas.
+
+    ``bound`` = LAMBDA * umax + vmax >= |V_k| + |v_j| >= |g|.
+    """
+    k, st = _randint(st, n_tr)
+    j, st = _randint(st, n_gas)
+    sk = lam * ts[k]
+    sj = gs[j]
+    u, st = _uniform(st)
+    if u * bound >= sk + sj:
+        return -2, 0, 0.0, 0.0, 0.0, 0.0, st
+    gx = lam * tu[k, 0] - gv[j, 0]
+    gy = lam * tu[k, 1] - gv[j, 1]
+    gz = lam * tu[k, 2] - gv[j, 2]
+    gn = math.sqrt(gx * gx + gy * gy + gz * gz)
+    u, st = _uniform(st)
+    if u * (sk + sj) >= gn:
+        return -1, 0, 0.0, 0.0, 0.0, 0.0, st
+    return k, j, gx, gy, gz, gn, st
+
+
+@numba.njit(cache=True)
+def _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w, time, mu_1pa0, st,
+                    emit, n_ev, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost, vfactor):
+    """Move tracer k to the contact point (exact time), apply Eq. (a1), record the event.
+
+    Returns (new stored speed, rng state).
+    """
+    dw = w - tw[k]
+    tpos[k, 0] += tu[k, 0] * dw
+    tpos[k, 1] += tu[k, 1] * dw
+    tpos[k, 2] += tu[k, 2] * dw
+    tw[k] = w
+    ex, ey, ez, st = _unit_vector(st)
+    c = 0.5 * mu_1pa0
+    vx = lam * tu[k, 0]
+    vy = lam * tu[k, 1]
+    vz = lam * tu[k, 2]
+    nx = vx - c * (gx - gn * ex)
+    ny = vy - c * (gy - gn * ey)
+    nz = vz - c * (gz - gn * ez)
+    if emit:
+        ev_tracer[n_ev] = k
+        ev_time[n_ev] = time
+        ev_pos[n_ev, 0] = tpos[k, 0]
+        ev_pos[n_ev, 1] = tpos[k, 1]
+        ev_pos[n_ev, 2] = tpos[k, 2]
+        ev_vpre[n_ev, 0] = vx * vfactor
+        ev_vpre[n_ev, 1] = vy * vfactor
+        ev_vpre[n_ev, 2] = vz * vfactor
+        ev_vpost[n_ev, 0] = nx * vfactor
+        ev_vpost[n_ev, 1] = ny * vfactor
+        ev_vpost[n_ev, 2] = nz * vfactor
+    inv = 1.0 / lam
+    tu[k, 0] = nx * inv
+    tu[k, 1] = ny * inv
+    tu[k, 2] = nz * inv
+    s = math.sqrt(nx * nx + ny * ny + nz * nz) * inv
+    ts[k] = s
+    return s, st
+
+
+@numba.njit(cache=True)
+def rescale(gv, gs, tu, ts, tpos, tw, fs, ic):
+    """Global velocity rescaling of the gas back to T_ref (the thermostat), tight bounds.
+
+    Multiplying every velocity by one factor changes only the clock of a
+    hard-sphere system, not its sequence of collisions (NOTES.md), so this is
+    exact.  Tracers are rescaled lazily through LAMBDA; when LAMBDA grows past
+    1e100 the tracer units are renormalised (every position brought up to the
+    current tracer clock first, so no path is touched).
+    """
+    n = gs.shape[0]
+    # Collisions conserve the gas momentum only up to roundoff, and the rescaling
+    # would amplify that drift by LAMBDA (~e^(zeta t/2)): remove it first.  The
+    # HCS has zero mean velocity; this moves each velocity by ~1e-16 v_th.
+    mx = 0.0
+    my = 0.0
+    mz = 0.0
+    for i in range(n):
+        mx += gv[i, 0]
+        my += gv[i, 1]
+        mz += gv[i, 2]
+    mx /= n
+    my /= n
+    mz /= n
+    e2 = 0.0
+    for i in range(n):
+        gv[i, 0] -= mx
+        gv[i, 1] -= my
+        gv[i, 2] -= mz
+        e2 += gv[i, 0] ** 2 + gv[i, 1] ** 2 + gv[i, 2] ** 2
+    lam = math.sqrt(fs[F_E2REF] / e2)
+    vmax = 0.0
+    e2 = 0.0
+    for i in range(n):
+        gv[i, 0] *= lam
+        gv[i, 1] *= lam
+        gv[i, 2] *= lam
+        s2 = gv[i, 0] ** 2 + gv[i, 1] ** 2 + gv[i, 2] ** 2
+        e2 += s2
+        s = math.sqrt(s2)
+        gs[i] = s
+        if s > vmax:
+            vmax = s
+    fs[F_E2] = e2
+    fs[F_VMAX] = vmax
+    fs[F_LAMBDA] *= lam
+    ic[I_RESCALES] += 1
+    if fs[F_LAMBDA] > _LAMBDA_RENORM:
+        big = fs[F_LAMBDA]
+        w = fs[F_W]
+        for k in range(ts.shape[0]):
+            dw = w - tw[k]
+            for c in range(3):
+                tpos[k, c] += tu[k, c] * dw
+                tu[k, c] *= big
+            ts[k] *= big
+            tw[k] = 0.0
+        fs[F_W] = 0.0
+        fs[F_LAMBDA] = 1.0
+        ic[I_RENORM] += 1
+    umax = 0.0
+    for k in range(ts.shape[0]):
+        if ts[k] > umax:
+            umax = ts[k]
+    fs[F_UMAX] = umax
+
+
+@numba.njit(cache=True)
+def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params,
+            max_events, max_gas, emit, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost):
+    """Exact merged-stream simulation until ``max_events`` tracer collisions or ``max_gas`` gas ones.
+
+    ``params`` = [n pi sigma^2, n pi sigma_bar^2, (1+alpha)/2, mu (1+alpha0),
+    rescale interval in gas collisions].  Returns the number of tracer
+    collisions done (= events written when ``emit``).
+
+    Time: the waiting time of n candidates of a Poisson stream of rate R is
+    -ln(U_1 ... U_n)/R, so the uniforms are multiplied and turned into time
+    (one log) only at accepted collisions and before every change of R.
+    """
+    n_gas = gs.shape[0]
+    n_tr = ts.shape[0]
+    rate_g_coef = n_gas * params[0]
+    rate_t_coef = n_tr * params[1]
+    half_1pa = params[2]
+    mu_1pa0 = params[3]
+    rescale_every = np.int64(params[4])
+    inelastic = half_1pa < 1.0
+    e2ref = fs[F_E2REF]
+    st = rng[0]
+
+    n_gas_coll = ic[I_GAS]
+    gas_stop = n_gas_coll + max_gas
+    next_rescale = ic[I_NEXT_RESCALE]
+    n_ev = 0
+    lam = fs[F_LAMBDA]
+    vmax = fs[F_VMAX]
+    umax = fs[F_UMAX]
+    e2 = fs[F_E2]
+    w = fs[F_W]
+    time = fs[F_TIME]
+    r_gas = rate_g_coef * vmax
+    bound = lam * umax + vmax
+    rate = r_gas + rate_t_coef * bound
+    p_gas = r_gas / rate
+    time_factor = math.sqrt(e2 / e2ref)
+    prod = 1.0
+    n_cand_g = 0
+    n_cand_t = 0
+    n_pair_g = 0
+    n_pair_t = 0
+    while n_ev < max_events and n_gas_coll < gas_stop:
+        if n_gas_coll >= next_rescale:
+            next_rescale = n_gas_coll + rescale_every
+            fs[F_UMAX] = umax
+            fs[F_W] = w
+            rescale(gv, gs, tu, ts, tpos, tw, fs, ic)
+            lam = fs[F_LAMBDA]
+            vmax = fs[F_VMAX]
+            umax = fs[F_UMAX]
+            e2 = fs[F_E2]
+            w = fs[F_W]
+            time_factor = math.sqrt(e2 / e2ref)
+            r_gas = rate_g_coef * vmax
+            bound = lam * umax + vmax
+            rate = r_gas + rate_t_coef * bound
+            p_gas = r_gas / rate
+        stop_gas = min(next_rescale, gas_stop)
+        # hot loop: only the rejection path is inline; collisions are calls
+        while n_ev < max_events and n_gas_coll < stop_gas:
+            if prod < _PROD_FLUSH:  # before it can underflow (rejections `continue`)
+                dt = -math.log(prod) / rate
+                w += dt * lam
+                time += dt * time_factor
+                prod = 1.0
+            u, st = _uniform_pos(st)
+            if u <= p_gas:
+                # u / p_gas is again uniform on (0, 1], independent of the choice
+                prod *= u / p_gas
+                n_cand_g += 1
+                i, j, gx, gy, gz, gn, st = _gas_candidate(gv, gs, n_gas, vmax, st)
+                if i < 0:
+                    n_pair_g += i + 2  # -1: reached the |g| test
+                    continue
+                n_pair_g += 1
+                dt = -math.log(prod) / rate
+                w += dt * lam
+                time += dt * time_factor
+                prod = 1.0
+                de2, smax, st = _gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st)
+                n_gas_coll += 1
+                if inelastic:
+                    e2 += de2
+                    time_factor = math.sqrt(e2 / e2ref)
+                if smax > vmax:
+                    vmax = smax
+                    r_gas = rate_g_coef * vmax
+                    bound = lam * umax + vmax
+                    rate = r_gas + rate_t_coef * bound
+                    p_gas = r_gas / rate
+            else:
+                prod *= (u - p_gas) / (1.0 - p_gas)
+                n_cand_t += 1
+                k, j, gx, gy, gz, gn, st = _tracer_candidate(gv, gs, tu, ts, n_gas, n_tr, lam, bound, st)
+                if k < 0:
+                    n_pair_t += k + 2
+                    continue
+                n_pair_t += 1
+                dt = -math.log(prod) / rate
+                w += dt * lam
+                time += dt * time_factor
+                prod = 1.0
+                s, st = _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w, time, mu_1pa0, st,
+                                        emit, n_ev, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost,
+                                        1.0 / time_factor)
+                n_ev += 1
+                if s > umax:
+                    umax = s
+                    bound = lam * umax + vmax
+                    rate = r_gas + rate_t_coef * bound
+                    p_gas = r_gas / rate
+    # The candidates after the last collision are dropped: by memorylessness
+    # the next call's stream starts afresh at the last collision time.
+    rng[0] = st
+    fs[F_LAMBDA] = lam
+    fs[F_VMAX] = vmax
+    fs[F_UMAX] = umax
+    fs[F_E2] = e2
+    fs[F_W] = w
+    fs[F_TIME] = time
+    ic[I_GAS] = n_gas_coll
+    ic[I_TR] += n_ev
+    ic[I_NEXT_RESCALE] = next_rescale
+    ic[I_CAND_GAS] += n_cand_g
+    ic[I_CAND_TR] += n_cand_t
+    ic[I_PAIR_GAS] += n_pair_g
+    ic[I_PAIR_TR] += n_pair_t
+    return n_ev
+
+
+@numba.njit(cache=True)
+def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, step,
+                    max_events, max_gas, emit, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost):
+    """Time-stepped variant (for the convergence study only): steps of ``step`` (current units).
+
+    In each step the gas candidates of the step are applied as a block first;
+    then the tracers see that frozen end-of-step gas over the same interval,
+    with exact event times inside the step.  Stops at a step boundary once
+    ``max_events`` or ``max_gas`` is reached, or when the buffers are full
+    (the rest of that step's tracer stream is then cut short, which by
+    memorylessness only shortens the step for the tracers); returns the
+    number of events written.
+    """
+    n_gas = gs.shape[0]
+    n_tr = ts.shape[0]
+    rate_g_coef = n_gas * params[0]
+    rate_t_coef = n_tr * params[1]
+    half_1pa = params[2]
+    mu_1pa0 = params[3]
+    rescale_every = np.int64(params[4])
+    inelastic = half_1pa < 1.0
+    e2ref = fs[F_E2REF]
+    gas_stop = ic[I_GAS] + max_gas
+    cap = ev_tracer.shape[0]
+    st = rng[0]
+    n_ev = 0
+    while n_ev < max_events and ic[I_GAS] < gas_stop:
+        lam = fs[F_LAMBDA]
+        time0 = fs[F_TIME]
+        w0 = fs[F_W]
+        vmax = fs[F_VMAX]
+        rate = rate_g_coef * vmax
+        time_factor = math.sqrt(fs[F_E2] / e2ref)
+        elapsed = 0.0
+        scaled = 0.0
+        while True:  # gas block
+            u, st = _uniform_pos(st)
+            dt = -math.log(u) / rate
+            if elapsed + dt >= step:
+                scaled += (step - elapsed) * time_factor
+                break
+            elapsed += dt
+            scaled += dt * time_factor
+            ic[I_CAND_GAS] += 1
+            i, j, gx, gy, gz, gn, st = _gas_candidate(gv, gs, n_gas, vmax, st)
+            if i < 0:
+                ic[I_PAIR_GAS] += i + 2
+                continue
+            ic[I_PAIR_GAS] += 1
+            de2, smax, st = _gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st)
+            ic[I_GAS] += 1
+            if inelastic:
+                fs[F_E2] += de2
+                time_factor = math.sqrt(fs[F_E2] / e2ref)
+            if smax > vmax:
+                vmax = smax
+                rate = rate_g_coef * vmax
+        fs[F_VMAX] = vmax
+        vfactor = math.sqrt(e2ref / fs[F_E2])
+        umax = fs[F_UMAX]
+        bound = lam * umax + vmax
+        rate = rate_t_coef * bound
+        elapsed = 0.0
+        while n_ev < cap and rate > 0.0:  # tracer block against the frozen gas
+            u, st = _uniform_pos(st)
+            dt = -math.log(u) / rate
+            if elapsed + dt >= step:
+                break
+            elapsed += dt
+            ic[I_CAND_TR] += 1
+            k, j, gx, gy, gz, gn, st = _tracer_candidate(gv, gs, tu, ts, n_gas, n_tr, lam, bound, st)
+            if k < 0:
+                ic[I_PAIR_TR] += k + 2
+                continue
+            ic[I_PAIR_TR] += 1
+            s, st = _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w0 + elapsed * lam,
+                                    time0 + elapsed / step * scaled, mu_1pa0, st,
+                                    emit, n_ev, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost, vfactor)
+            n_ev += 1
+            ic[I_TR] += 1
+            if s > umax:
+                umax = s
+                bound = lam * umax + vmax
+                rate = rate_t_coef * bound
+        fs[F_UMAX] = umax
+        fs[F_W] = w0 + step * lam
+        fs[F_TIME] = time0 + scaled
+        if ic[I_GAS] >= ic[I_NEXT_RESCALE]:
+            ic[I_NEXT_RESCALE] = ic[I_GAS] + rescale_every
+            rescale(gv, gs, tu, ts, tpos, tw, fs, ic)
+    rng[0] = st
+    return n_ev
+
+
+@numba.njit(cache=True)
+def moments(gv, tu, lam):
+    """(sum |v|^2, sum |v|^4) of the gas and sum |V|^2 of the tracers (current units)."""
+    s2 = 0.0
+    s4 = 0.0
+    for i in range(gv.shape[0]):
+        q = gv[i, 0] ** 2 + gv[i, 1] ** 2 + gv[i, 2] ** 2
+        s2 += q
+        s4 += q * q
+    t2 = 0.0
+    for k in range(tu.shape[0]):
+        t2 += tu[k, 0] ** 2 + tu[k, 1] ** 2 + tu[k, 2] ** 2
+    return s2, s4, t2 * lam * lam

@@ -1,0 +1,387 @@
+"""Thermostatted homogeneous DSMC of the HCS with tracer test particles (paper, App. B).
+
+Model
+-----
+A spatially homogeneous gas of ``gas_particles`` inelastic hard spheres
+(mass m, diameter sigma, restitution alpha) is simulated as the N-particle
+Markov-jump (Kac) process of the homogeneous Boltzmann equation: no positions,
+no cells, no time step.  ``tracers`` test particles (mass m0, diameter sigma0,
+restitution alpha0 with the gas) collide only with gas particles, at rate
+n pi sigma_bar^2 |g| per gas partner, never with each other, and leave the gas
+unchanged (tracer limit).  Collision candidates of the gas and of the tracers
+form one merged Poisson stream, so every collision has an exact time, and the
+majorants are rigorous bounds (see :mod:`dsmc._kernels`): the only
+approximation left is the finite gas (Kac correlations, O(1/N_gas)).
+
+Steady state: global velocity rescaling of the gas (every ``gas_particles``
+gas collisions).  For hard spheres a common factor on all velocities only
+changes the clock, so the sequence of collisions and every path is exactly
+that of the freely cooling HCS; between rescalings the tracers move with
+their physical, constant velocities (tracked lazily in "epoch" units), so a
+free path is exactly the straight flight of the HCS and depends on no time
+step.  This is the same as the anti-drag Gaussian thermostat of App. B
+(NOTES.md), but exact and cheaper: no velocity integration, no drift error.
+Velocities reported in the events are the thermostat-frame (scaled)
+velocities v sqrt(T_ref/T(t)), T(t) the gas's instantaneous temperature, so
+their statistics are stationary.
+
+Units (also written to every output file)
+-----------------------------------------
+m = sigma = 1; gas temperature held at T_ref = 1/2, so v_th = sqrt(2T/m) = 1;
+number density n = 1/(sqrt(2) pi), so the gas Maxwell mean free path
+ell = 1/(sqrt2 pi n sigma^2) = 1 is the unit of length (positions);
+event times in units of the Maxwellian mean free time 1/nu_M of the gas at
+T_ref (nu_M = 4 sqrt(pi) n sigma^2 sqrt(T/m) = 2/sqrt(pi) in ell/v_th units).
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from analysis import CollisionEvents, TracerAccumulator
+
+from . import _kernels as K
+
+__all__ = ["DSMCParameters", "DSMCState", "simulate", "UNITS", "initial_state",
+           "equilibration_collisions"]
+
+T_REF = 0.5
+DENSITY = 1.0 / (math.sqrt(2.0) * math.pi)
+NU_MAXWELL = 2.0 / math.sqrt(math.pi)      # nu_M at T_ref, in v_th / ell
+TAU_MAXWELL = 1.0 / NU_MAXWELL             # mean free time 1/nu_M, in ell / v_th
+
+UNITS = {
+    "mass": "gas particle mass m = 1",
+    "length": "Maxwell mean free path of the gas, ell = 1/(sqrt(2) pi n sigma^2) = 1 (sigma = 1)",
+    "velocity": "thermal velocity v_th = sqrt(2 T/m) = 1 of the gas (T held at 1/2)",
+    "time": "Maxwellian mean free time 1/nu of the gas, nu = 4 sqrt(pi) n sigma^2 sqrt(T/m)",
+    "temperature": "gas temperature T = 1/2 (thermostat frame)",
+    "density": "n sigma^3 = 1/(sqrt(2) pi) (irrelevant: homogeneous dilute gas, chi = 1)",
+}
+
+
+@dataclass(frozen=True)
+class DSMCParameters:
+    """One DSMC point; validated on construction (ValueError names the parameter).
+
+    Parameters
+    ----------
+    alpha, alpha0 : float in (0, 1]
+        Gas-gas and tracer-gas coefficients of normal restitution.
+    mass_ratio, size_ratio : float > 0
+        m0/m and sigma0/sigma.
+    gas_particles : int >= 100
+        N_gas.  The only bias of the scheme is O(1/N_gas) (see validation/dsmc_convergence.py).
+    tracers : int >= 1
+        Test particles per replica.
+    max_lag, msd_max_collisions : int
+        Options of the analysis accumulator (K and the largest MSD window).
+    equilibration : float
+        Transient of the gas alone, in collisions per gas particle (default 30:
+        a2 relaxes in ~10-20).
+    tracer_equilibration : float or None
+        Then a transient of gas and tracers, in collisions per tracer; None =
+        auto, 10 max(1, m0/m) (a heavy tracer forgets its velocity in ~m0/m
+        collisions).  Nothing of either transient is counted.
+    discard : int
+        Further per-tracer discard E handed to the accumulator (default 0).
+    dt : float >= 0
+        0 (default): the exact merged stream.  > 0: the time-stepped "blocked"
+        variant (gas updated in blocks of dt mean free times, tracers against
+        the frozen gas), only for the convergence study.
+    chunk_events : int or None
+        Events per kernel call (the buffer handed to the accumulator); None =
+        2^15 (measured best: a buffer that stays in cache while the kernel
+        fills it, against the accumulator's per-chunk work).
+    """
+
+    alpha: float
+    alpha0: float
+    mass_ratio: float = 1.0
+    size_ratio: float = 1.0
+    gas_particles: int = 20000
+    tracers: int = 10000
+    max_lag: int = 192
+    msd_max_collisions: int = 256
+    equilibration: float = 30.0
+    tracer_equilibration: float | None = None
+    discard: int = 0
+    dt: float = 0.0
+    chunk_events: int | None = None
+
+    def __post_init__(self):
+        for name in ("alpha", "alpha0"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float, np.floating, np.integer)) and 0.0 < float(v) <= 1.0):
+                raise ValueError(f"{name} (coefficient of normal restitution) must lie in (0, 1]; got {v!r}")
+        for name in ("mass_ratio", "size_ratio"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(float(v))
+                    and float(v) > 0.0):
+                raise ValueError(f"{name} must be a finite number > 0; got {v!r}")
+        _check_int("gas_particles", self.gas_particles, 100)
+        _check_int("tracers", self.tracers, 1)
+        _check_int("max_lag", self.max_lag, 1)
+        _check_int("msd_max_collisions", self.msd_max_collisions, 1)
+        _check_int("discard", self.discard, 0)
+        if self.chunk_events is not None:
+            _check_int("chunk_events", self.chunk_events, 16)
+        if not (math.isfinite(self.equilibration) and self.equilibration >= 0):
+            raise ValueError(f"equilibration (collisions per gas particle) must be >= 0; "
+                             f"got {self.equilibration!r}")
+        if self.tracer_equilibration is not None and not (
+                math.isfinite(self.tracer_equilibration) and self.tracer_equilibration >= 0):
+            raise ValueError(f"tracer_equilibration (collisions per tracer) must be >= 0 or None; "
+                             f"got {self.tracer_equilibration!r}")
+        if not (math.isfinite(self.dt) and self.dt >= 0):
+            raise ValueError(f"dt (time step in mean free times; 0 = exact) must be >= 0; got {self.dt!r}")
+
+    @property
+    def tracer_equilibration_per_tracer(self) -> float:
+        return equilibration_collisions(self.mass_ratio) if self.tracer_equilibration is None \
+            else float(self.tracer_equilibration)
+
+    def min_tracer_collisions(self, replicas: int = 1) -> int:
+        """Smallest tracer_collisions with at least max_lag + 1 counted collisions per tracer."""
+        return int(replicas) * self.tracers * (self.max_lag + 1 + self.discard)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def equilibration_collisions(mass_ratio: float) -> float:
+    """Default tracer transient in collisions per tracer: 10 max(1, m0/m) (a heavy
+    tracer's velocity decorrelates in ~m0/m collisions, T0/T follows)."""
+    return float(10.0 * max(1.0, mass_ratio))
+
+
+def _check_int(name, v, lo):
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+        raise ValueError(f"{name} must be an integer >= {lo}; got {v!r}")
+
+
+@dataclass
+class DSMCState:
+    """Everything a DSMC run is: arrays the kernels update in place.
+
+    gas_velocity (N_gas, 3), gas_speed (N_gas,): gas velocities in *current*
+    units (rescaled to T_ref every ``gas_particles`` gas collisions);
+    tracer_velocity (N_tr, 3), tracer_speed (N_tr,): tracer velocities in
+    *epoch* units (current = LAMBDA x epoch); tracer_position (N_tr, 3):
+    unwrapped positions (ell), valid at tracer_clock; tracer_clock (N_tr,):
+    epoch-unit physical time of each tracer's last position update;
+    fs, ic: scalar state and counters (index constants in dsmc._kernels);
+    rng: the generator state; params: the kernel's physical constants.
+    """
+
+    gas_velocity: np.ndarray
+    gas_speed: np.ndarray
+    tracer_velocity: np.ndarray
+    tracer_speed: np.ndarray
+    tracer_position: np.ndarray
+    tracer_clock: np.ndarray
+    fs: np.ndarray
+    ic: np.ndarray
+    rng: np.ndarray
+    params: np.ndarray = field(repr=False)
+
+    def arrays(self):
+        return (self.gas_velocity, self.gas_speed, self.tracer_velocity, self.tracer_speed,
+                self.tracer_position, self.tracer_clock, self.fs, self.ic, self.rng, self.params)
+
+    @property
+    def gas_collisions(self) -> int:
+        return int(self.ic[K.I_GAS])
+
+    @property
+    def tracer_collisions(self) -> int:
+        return int(self.ic[K.I_TR])
+
+    @property
+    def time(self) -> float:
+        """Thermostat-frame time in units of 1/nu_M."""
+        return float(self.fs[K.F_TIME]) * NU_MAXWELL
+
+    def moments(self, mass_ratio: float):
+        """(gas a2, T0/T) now: a2 = (3/5)<c^4>/<c^2>^2 - 1, T0/T = m0<V^2>/(m<v^2>) with m = 1."""
+        s2, s4, t2 = K.moments(self.gas_velocity, self.tracer_velocity, self.fs[K.F_LAMBDA])
+        n = self.gas_speed.shape[0]
+        nt = self.tracer_speed.shape[0]
+        a2 = 0.6 * (s4 / n) / (s2 / n) ** 2 - 1.0
+        return a2, mass_ratio * (t2 / nt) / (s2 / n)
+
+
+def initial_state(params: DSMCParameters, seed: int) -> DSMCState:
+    """Maxwellian gas at T_ref (zero total momentum) and Maxwellian tracers at T_ref, at the origin."""
+    rng = K.seed_rng(np.uint64(int(seed) & 0xFFFFFFFFFFFFFFFF))
+    ng, nt = params.gas_particles, params.tracers
+    gv = K.maxwellian(rng, ng, T_REF)
+    gv -= gv.mean(axis=0)
+    tv = K.maxwellian(rng, nt, T_REF / params.mass_ratio)
+    fs = np.zeros(K.N_F)
+    ic = np.zeros(K.N_I, dtype=np.int64)
+    fs[K.F_LAMBDA] = 1.0
+    fs[K.F_E2REF] = 3.0 * ng * T_REF
+    sigma_bar = 0.5 * (1.0 + params.size_ratio)
+    mu = 1.0 / (1.0 + params.mass_ratio)
+    # rescale period: 2 collisions per particle (exact, so only cost matters); the
+    # blocked variant measures its step in mean free times at T_ref, so keep T close.
+    every = ng if params.dt == 0 else max(1, ng // 20)
+    kparams = np.array([DENSITY * math.pi, DENSITY * math.pi * sigma_bar ** 2,
+                        0.5 * (1.0 + params.alpha), mu * (1.0 + params.alpha0), float(every)])
+    st = DSMCState(gv, np.zeros(ng), tv, np.zeros(nt), np.zeros((nt, 3)), np.zeros(nt),
+                   fs, ic, rng, kparams)
+    st.fs[K.F_E2] = 1.0  # rescale() recomputes it; sets speeds, bounds and the next rescale
+    K.rescale(*st.arrays()[:8])
+    st.ic[K.I_RESCALES] = 0
+    st.ic[K.I_NEXT_RESCALE] = every
+    return st
+
+
+def thermalize_tracers(state: DSMCState, params: DSMCParameters) -> None:
+    """Fresh Maxwellian tracer velocities at the gas's current temperature, positions at 0.
+
+    Needed after a gas-only stretch: tracers that do not collide keep their
+    physical velocities while the gas cools (and is rescaled), so relative to
+    the gas they heat up by the rescale factor.
+    """
+    lam = state.fs[K.F_LAMBDA]
+    t_now = state.fs[K.F_E2] / (3.0 * params.gas_particles)
+    v = K.maxwellian(state.rng, params.tracers, t_now / params.mass_ratio)
+    state.tracer_velocity[:] = v / lam
+    state.tracer_speed[:] = np.sqrt((state.tracer_velocity ** 2).sum(axis=1))
+    state.tracer_position[:] = 0.0
+    state.tracer_clock[:] = state.fs[K.F_W]
+    state.fs[K.F_UMAX] = state.tracer_speed.max()
+
+
+class _Buffers:
+    def __init__(self, n):
+        self.events = CollisionEvents.empty(n)
+
+    def arrays(self):
+        e = self.events
+        return e.tracer, e.time, e.position, e.v_pre, e.v_post
+
+
+def _run_kernel(state: DSMCState, params: DSMCParameters, buf: _Buffers, max_events: int,
+                max_gas: int, emit: bool) -> int:
+    if params.dt == 0:
+        return K.advance(*state.arrays(), max_events, max_gas, emit, *buf.arrays())
+    step = params.dt * TAU_MAXWELL
+    return K.advance_blocked(*state.arrays(), step, max_events, max_gas, emit, *buf.arrays())
+
+
+def _blocked_headroom(params: DSMCParameters) -> int:
+    # tracer events of one step (Poisson, mean ~ N_tr Upsilon dt) with a wide margin
+    return int(8 * params.tracers * max(1.0, params.size_ratio) ** 2 * params.dt * 2 + 1000)
+
+
+def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress=None,
+             accumulator_options: dict | None = None):
+    """One replica: equilibrate, then count ``tracer_collisions`` tracer collisions.
+
+    Returns ``(accumulator, scalars)``: the analysis TracerAccumulator fed with
+    every counted event, and a dict of run scalars (temperature_ratio and a2
+    with first/second-half values, the counted collision frequencies, counts,
+    acceptance, timings).  ``progress(n)`` is called with counted tracer
+    collisions as they are done.
+    """
+    if not isinstance(params, DSMCParameters):
+        raise ValueError(f"params must be a DSMCParameters, got {type(params).__name__}")
+    _check_int("tracer_collisions", tracer_collisions, 1)
+    need = params.min_tracer_collisions()
+    if tracer_collisions < need:
+        raise ValueError(
+            f"tracer_collisions={tracer_collisions} per replica is too few for max_lag K="
+            f"{params.max_lag} with {params.tracers} tracers: each tracer needs more than K "
+            f"counted collisions (>= {need}); raise tracer_collisions, or lower tracers or max_lag")
+    t_start = _time.perf_counter()
+    state = initial_state(params, seed)
+    opts = dict(max_lag=params.max_lag, msd_max_collisions=params.msd_max_collisions,
+                discard=params.discard)
+    opts.update(accumulator_options or {})
+    acc = TracerAccumulator(params.tracers, **opts)
+
+    headroom = _blocked_headroom(params) if params.dt > 0 else 0
+    chunk = params.chunk_events or (1 << 15)
+    chunk = max(1024, min(chunk, tracer_collisions // 32 + 1))
+    buf = _Buffers(chunk + headroom)
+
+    # transient 1: the gas alone (no tracer candidates), collisions per gas particle
+    n_eq_gas = int(math.ceil(params.equilibration * params.gas_particles / 2))
+    tracer_rate = state.params[1]
+    state.params[1] = 0.0
+    gas_samples = []
+    block = max(1, n_eq_gas // 8)
+    while state.gas_collisions < n_eq_gas:
+        _run_kernel(state, params, buf, 1 << 62, min(block, n_eq_gas - state.gas_collisions), False)
+        gas_samples.append(state.moments(params.mass_ratio))
+    state.params[1] = tracer_rate
+    thermalize_tracers(state, params)
+    # transient 2: gas and tracers, collisions per tracer
+    n_eq_tr = int(math.ceil(params.tracer_equilibration_per_tracer * params.tracers))
+    while state.tracer_collisions < n_eq_tr:
+        _run_kernel(state, params, buf, min(buf.events.tracer.shape[0] - headroom,
+                                            n_eq_tr - state.tracer_collisions), 1 << 62, False)
+    eq_samples = [state.moments(params.mass_ratio)]
+    t_eq = _time.perf_counter()
+    gas0, tr0, time0 = state.gas_collisions, state.tracer_collisions, state.time
+    cand0 = state.ic.copy()
+
+    samples = []
+    counted = 0
+    while counted < tracer_collisions:
+        want = min(chunk, tracer_collisions - counted)
+        k = _run_kernel(state, params, buf, want, 1 << 62, True)
+        if k > buf.events.tracer.shape[0]:  # pragma: no cover - guarded by headroom
+            raise RuntimeError("event buffer overflow in the blocked DSMC variant")
+        ev = buf.events.head(k)
+        ev.time[:] *= NU_MAXWELL
+        acc.accumulate(ev)
+        counted += k
+        samples.append(state.moments(params.mass_ratio))
+        if progress is not None:
+            progress(k)
+    t_end = _time.perf_counter()
+
+    samples = np.array(samples)
+    half = len(samples) // 2
+    elapsed = state.time - time0
+    d_gas = state.gas_collisions - gas0
+    d_tr = state.tracer_collisions - tr0
+    dc = state.ic - cand0
+    nu = 2.0 * d_gas / (params.gas_particles * elapsed)    # per gas particle, units nu_M
+    nu0 = d_tr / (params.tracers * elapsed)
+    wall = t_end - t_start
+    scalars = {
+        "temperature_ratio": float(samples[:, 1].mean()),
+        "temperature_ratio_first_half": float(samples[:half, 1].mean()) if half else float("nan"),
+        "temperature_ratio_second_half": float(samples[half:, 1].mean()),
+        "a2": float(samples[:, 0].mean()),
+        "a2_first_half": float(samples[:half, 0].mean()) if half else float("nan"),
+        "a2_second_half": float(samples[half:, 0].mean()),
+        "a2_end_of_gas_equilibration": float(gas_samples[-1][0]) if gas_samples else float("nan"),
+        "a2_end_of_equilibration": float(eq_samples[-1][0]),
+        "temperature_ratio_end_of_equilibration": float(eq_samples[-1][1]),
+        "collision_frequency": nu,
+        "tracer_collision_frequency": nu0,
+        "collision_frequency_ratio": nu0 / nu,
+        "gas_collisions": int(d_gas),
+        "counted_tracer_collisions": int(d_tr),
+        "equilibration_gas_collisions": int(gas0),
+        "equilibration_tracer_collisions": int(tr0),
+        "elapsed_time": elapsed,
+        "gas_acceptance": float(dc[K.I_GAS] / max(1, dc[K.I_CAND_GAS])),
+        "tracer_acceptance": float(dc[K.I_TR] / max(1, dc[K.I_CAND_TR])),
+        "majorant_violations": int(state.ic[K.I_VIOLATIONS]),
+        "rescales": int(state.ic[K.I_RESCALES]),
+        "replica_wall_seconds": wall,
+        "equilibration_seconds": t_eq - t_start,
+        "replica_collisions_per_second": float((state.gas_collisions + state.tracer_collisions) / wall),
+    }
+    return acc, scalars

@@ -1,0 +1,184 @@
+"""Independent EDMD replicas and their summary (the ``hcs-tracer edmd --json`` object)."""
+
+from __future__ import annotations
+
+import math
+import time as _time
+
+import numpy as np
+
+from analysis import ReplicaEnsemble
+
+from .simulation import UNITS, EDMDParameters, EDMDResult, simulate
+
+__all__ = ["EDMDTask", "run_edmd", "run_point", "summarise", "default_max_lag"]
+
+
+def default_max_lag(alpha, alpha0, mass_ratio, size_ratio) -> int:
+    """K with Omega^K < 1e-4 (theory Omega), clipped to 16..64 (memory: every particle may be a tracer)."""
+    import theory
+
+    omega = float(theory.perseverance(alpha, alpha0, mass_ratio, size_ratio))
+    if not (0 < omega < 1):
+        return 64
+    return int(min(64, max(16, math.ceil(math.log(1e-4) / math.log(omega)))))
+
+
+class EDMDTask:
+    """Picklable replica task for :func:`hcs_tracer.replicas.run_replicas`.
+
+    ``task(replica, seed, progress) -> EDMDResult``; trajectory and collision
+    log (if asked) are written for replica 0 only.
+    """
+
+    def __init__(self, params: EDMDParameters, *, trajectory=None, frame_interval=None,
+                 frame_clock="md", collision_log=None, log_tracers=None):
+        self.params = params
+        self.trajectory = trajectory
+        self.frame_interval = frame_interval
+        self.frame_clock = frame_clock
+        self.collision_log = collision_log
+        self.log_tracers = log_tracers
+
+    def __call__(self, replica: int, seed: int, progress=None) -> EDMDResult:
+        first = replica == 0
+        return simulate(self.params, seed, progress,
+                        trajectory=self.trajectory if first else None,
+                        frame_interval=self.frame_interval, frame_clock=self.frame_clock,
+                        collision_log=self.collision_log if first else None,
+                        log_tracers=self.log_tracers)
+
+
+def run_edmd(params: EDMDParameters, replicas: int = 10, seed: int = 0, *, workers=None,
+             quiet=True, on_result=None, **task_options):
+    """R independent replicas (seeds from ``seed``); returns (ReplicaEnsemble, [EDMDResult])."""
+    from hcs_tracer.replicas import run_replicas
+
+    task = EDMDTask(params, **task_options)
+    results = run_replicas(task, replicas, seed, workers=workers,
+                           total=replicas * params.tracer_collisions, desc="edmd", quiet=quiet,
+                           on_result=on_result)
+    ens = ReplicaEnsemble([r.accumulator for r in results], [r.scalars for r in results])
+    return ens, results
+
+
+def run_point(params: EDMDParameters, replicas: int = 10, seed: int = 1, *, workers=None,
+              quiet=True, output=None, command=None, tracer_collisions_requested=None,
+              **task_options) -> dict:
+    """Run R replicas of one point and return the summary dict (``--json`` object).
+
+    ``output``: HDF5 run file (:class:`hcs_tracer.store.RunFile`), one group per
+    replica written as it finishes (accumulator, scalars and the diagnostic
+    time series under ``series``).
+    """
+    t0 = _time.perf_counter()
+    store = None
+    on_result = None
+    if output is not None:
+        from hcs_tracer.replicas import replica_seeds
+        from hcs_tracer.store import RunFile
+
+        seeds = replica_seeds(seed, replicas)
+        store = RunFile(output, method="edmd", parameters=params.to_dict(), seed=seed,
+                        units=UNITS, command=command)
+
+        def on_result(i, result):
+            g = store.add_replica(i, seed=seeds[i], accumulator=result.accumulator,
+                                  scalars=result.scalars)
+            sg = g.create_group("series")
+            for k, v in result.series.items():
+                sg.create_dataset(k, data=np.asarray(v))
+            store.h5.flush()
+    try:
+        ens, results = run_edmd(params, replicas, seed, workers=workers, quiet=quiet,
+                                on_result=on_result, **task_options)
+        out = summarise(params, ens, results, seed, wall_seconds=_time.perf_counter() - t0,
+                        tracer_collisions_requested=tracer_collisions_requested)
+        if store is not None:
+            store.set_summary(out)
+    finally:
+        if store is not None:
+            store.close()
+    return out
+
+
+# Per-replica scalars whose replica mean and SE are not meaningful in the summary.
+_NOT_AVERAGED = ("wall_seconds", "collisions", "events", "cell_crossings", "stale_events",
+                 "rescales", "tc_elastic_collisions", "collisions_per_second",
+                 "events_per_second", "clustering_warning", "density", "particles", "tracers",
+                 "box_length", "cell_size", "packing_fraction", "critical_length")
+
+
+def summarise(params: EDMDParameters, ensemble: ReplicaEnsemble, results, seed: int, *,
+              wall_seconds=None, tracer_collisions_requested=None) -> dict:
+    """The JSON object of ``hcs-tracer edmd --json``: the keys of ``hcs-tracer dsmc`` plus EDMD ones.
+
+    Lengths are reported in units of the Maxwell mean free path of the gas
+    ell = 1/(sqrt2 pi n sigma^2), as DSMC does (``mean_free_path_sigma`` keeps sigma).
+    """
+    p = params
+    d = ensemble.to_dict()
+    scal = [r.scalars for r in results]
+    ell = p.mean_free_path
+    out = {"method": "edmd", "alpha": p.alpha, "alpha0": p.alpha0, "mass_ratio": p.mass_ratio,
+           "size_ratio": p.size_ratio, "seed": int(seed), "replicas": d["replicas"],
+           "tracer_collisions": d["tracer_collisions"],
+           "tracer_collisions_requested": int(tracer_collisions_requested
+                                              if tracer_collisions_requested is not None
+                                              else p.tracer_collisions * len(results)),
+           "parameters": p.to_dict(), "units": dict(UNITS, summary_length="ell = 1/(sqrt2 pi n "
+                                                     "sigma^2) for mean_free_path(s)")}
+    for key, value in d.items():
+        if key in _NOT_AVERAGED or (key.endswith("_se") and key[:-3] in _NOT_AVERAGED):
+            continue
+        out.setdefault(key, value)
+    for key, power in (("mean_free_path", 1), ("mean_square_free_path", 2)):
+        out[key + "_sigma"] = out.get(key)
+        out[key + "_sigma_se"] = out.get(key + "_se")
+        for k in (key, key + "_se"):
+            if out.get(k) is not None:
+                out[k] = out[k] / ell ** power
+    coll = int(sum(s["collisions"] for s in scal))
+    ev = int(sum(s["events"] for s in scal))
+    core = float(sum(s["wall_seconds"] for s in scal))
+    out.update({
+        "density": p.density,
+        "particles": int(p.particles),
+        "tracers": p.n_tracers,
+        "gas_particles": p.gas_particles,
+        "tracer_fraction": 1.0 if p.equal_tracer else p.n_tracers / p.particles,
+        "box_length": p.box_length,
+        "critical_length": p.critical_length,
+        "cell_size": scal[0]["cell_size"],
+        "packing_fraction": p.packing_fraction,
+        "collisions": coll,
+        "events": ev,
+        "wall_seconds": float(wall_seconds) if wall_seconds is not None else core,
+        "core_seconds": core,
+        # production-phase rate of each replica (one core each), averaged over replicas
+        "collisions_per_second": float(np.mean([s["collisions_per_second"] for s in scal])),
+        "events_per_second": float(np.mean([s["events_per_second"] for s in scal])),
+        "clustering_warning": bool(any(s.get("clustering_warning") for s in scal)),
+    })
+    out["theory"] = theory_record(p)
+    return out
+
+
+def theory_record(p: EDMDParameters) -> dict:
+    """``hcs-tracer theory --json`` of the point, plus the HCS numbers EDMD measures."""
+    import theory
+
+    point = (p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)
+    try:
+        from hcs_tracer.cmd_theory import point_record
+
+        rec = point_record(*point)
+    except ImportError:  # pragma: no cover
+        rec = theory.summary(*point)
+    a2 = float(theory.hcs_fourth_cumulant(p.alpha))
+    rec = dict(rec)
+    rec["a2"] = a2
+    rec["cooling_rate"] = float(theory.cooling_rate_sonine(p.alpha))
+    rec["cooling_rate_counted"] = rec["cooling_rate"] / (1.0 - a2 / 16.0)
+    rec["critical_length_over_mean_free_path"] = float(theory.critical_length(p.alpha))
+    return rec

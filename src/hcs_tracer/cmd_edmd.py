@@ -1,0 +1,219 @@
+"""``hcs-tracer edmd``: event-driven MD of the HCS with tracers, one point.
+
+Runs ``--replicas`` independent event-driven simulations of inelastic hard
+spheres in a periodic box (velocities rescaled now and then, physical HCS
+time kept) and reports the same measures as ``hcs-tracer dsmc``: c_k,
+c_{k+1}/c_k, MSD per collision, free paths, velocity ratios, T0/T and a2 with
+jackknife standard errors, plus the EDMD diagnostics (pressure, collision
+frequency, cooling rate, clustering).  Same ``--seed``: bit-identical results.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import warnings
+
+from .cli import UsageError
+
+HELP = "event-driven MD of the HCS with tracers: the DSMC measures from a different dynamics"
+
+
+def _count(text: str, name="--tracer-collisions") -> int:
+    try:
+        value = float(text)
+    except ValueError:
+        raise UsageError(f"{name}: {text!r} is not a number") from None
+    if not math.isfinite(value) or value < 1 or value != int(value):
+        raise UsageError(f"{name} must be a positive integer (e.g. 1e6); got {text!r}")
+    return int(value)
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser("edmd", help=HELP, description=__doc__.splitlines()[0])
+    p.add_argument("--alpha", type=float, required=True, metavar="A",
+                   help="gas-gas coefficient of normal restitution in (0, 1]")
+    p.add_argument("--alpha0", type=float, metavar="A0",
+                   help="tracer-gas coefficient of normal restitution in (0, 1] (default: = --alpha)")
+    p.add_argument("--mass-ratio", type=float, default=1.0, metavar="M", help="m0/m > 0 (default 1)")
+    p.add_argument("--size-ratio", type=float, default=1.0, metavar="S",
+                   help="sigma0/sigma > 0 (default 1)")
+    p.add_argument("--particles", type=int, default=4000, metavar="N",
+                   help="spheres per replica, gas + tracers (default 4000)")
+    p.add_argument("--density", type=float, default=0.01, metavar="n",
+                   help="gas number density n sigma^3 (default 0.01)")
+    p.add_argument("--tracer-fraction", type=float, default=0.01, metavar="x",
+                   help="tracers / N (default 0.01; ignored when the tracer equals a gas particle: "
+                        "then every particle is a tracer)")
+    p.add_argument("--tracer-collisions", type=str, default="1e6", metavar="T",
+                   help="counted tracer collisions over all replicas (default 1e6)")
+    p.add_argument("--replicas", type=int, default=10, metavar="R", help="independent replicas (default 10)")
+    p.add_argument("--seed", type=int, default=1, metavar="S", help="run seed (default 1)")
+    p.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="worker processes (default: all cores)")
+    p.add_argument("--trajectory", metavar="OUT.h5md",
+                   help="H5MD trajectory of replica 0 (open with edmd.io.universe)")
+    p.add_argument("--frame-interval", type=float, default=None, metavar="DT",
+                   help="time between trajectory frames (required with --trajectory)")
+    p.add_argument("--frame-clock", choices=("md", "physical"), default="md",
+                   help="--frame-interval in MD time (default) or physical HCS time")
+    p.add_argument("--collision-log", metavar="LOG.h5",
+                   help="HDF5 log of the counted tracer collisions of replica 0")
+    p.add_argument("--log-tracers", type=int, default=None, metavar="K",
+                   help="log only tracers 0..K-1 (default all)")
+    p.add_argument("--output", metavar="RUN.h5", help="write an HDF5 run file (see hcs-tracer inspect)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    g = p.add_argument_group("simulation options")
+    g.add_argument("--transient", type=float, default=10.0, metavar="C",
+                   help="collisions per particle discarded before counting (default 10)")
+    g.add_argument("--cell-size", type=float, default=None, metavar="W",
+                   help="cell edge in sigma (default: ~1/2 particle per cell, >= contact distance)")
+    g.add_argument("--rescale-fraction", type=float, default=0.5, metavar="F",
+                   help="rescale velocities when the kinetic energy drops below F of the "
+                        "reference (default 0.5)")
+    g.add_argument("--tc", type=float, default=0.0, metavar="T_C",
+                   help="TC model: a collision is elastic if either particle collided less than "
+                        "T_C mean free times (at the reference temperature) before (default 0: off)")
+    g.add_argument("--allow-unstable", action="store_true",
+                   help="run even if the box exceeds the shear-instability size L_c")
+    g.add_argument("--max-lag", type=int, default=None, metavar="K",
+                   help="lags k = 1..K of <r1.rk> (default: from Omega, 16..64)")
+    g.add_argument("--msd-max-collisions", type=int, default=None, metavar="N",
+                   help="largest MSD window (default 2K)")
+    p.set_defaults(run=run)
+    return p
+
+
+def build_parameters(args):
+    """EDMDParameters from parsed arguments (ValueError names the option)."""
+    from edmd import EDMDParameters, default_max_lag
+
+    if args.replicas < 1:
+        raise UsageError(f"--replicas must be >= 1; got {args.replicas}")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1; got {args.workers}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be a non-negative integer; got {args.seed}")
+    alpha0 = args.alpha if args.alpha0 is None else args.alpha0
+    for name, v in (("--alpha", args.alpha), ("--alpha0", alpha0)):
+        if not (0.0 < v <= 1.0):
+            raise UsageError(f"{name} (coefficient of normal restitution) must lie in (0, 1]; got {v:g}")
+    for name, v in (("--mass-ratio", args.mass_ratio), ("--size-ratio", args.size_ratio),
+                    ("--density", args.density)):
+        if not (math.isfinite(v) and v > 0):
+            raise UsageError(f"{name} must be a finite number > 0; got {v:g}")
+    if args.particles < 2:
+        raise UsageError(f"--particles must be >= 2; got {args.particles}")
+    if args.trajectory is not None and not (args.frame_interval and args.frame_interval > 0):
+        raise UsageError("--trajectory needs --frame-interval DT > 0 (MD time, or physical time "
+                         "with --frame-clock physical)")
+    if args.log_tracers is not None and args.log_tracers < 1:
+        raise UsageError(f"--log-tracers must be >= 1; got {args.log_tracers}")
+    total = _count(args.tracer_collisions)
+    per_replica = -(-total // args.replicas)
+    max_lag = args.max_lag if args.max_lag is not None else default_max_lag(
+        args.alpha, alpha0, args.mass_ratio, args.size_ratio)
+    if max_lag < 1:
+        raise UsageError(f"--max-lag must be >= 1; got {max_lag}")
+    msd = args.msd_max_collisions if args.msd_max_collisions is not None else 2 * max_lag
+    if msd < 1:
+        raise UsageError(f"--msd-max-collisions must be >= 1; got {msd}")
+    names = {"particles": "--particles", "density": "--density", "tracer_fraction":
+             "--tracer-fraction", "tracer_collisions": "--tracer-collisions", "transient":
+             "--transient", "cell_size": "--cell-size", "rescale_fraction": "--rescale-fraction",
+             "tc": "--tc", "max_lag": "--max-lag", "msd_max_collisions": "--msd-max-collisions"}
+    try:
+        params = EDMDParameters(
+            alpha=args.alpha, alpha0=alpha0, mass_ratio=args.mass_ratio,
+            size_ratio=args.size_ratio, particles=args.particles, density=args.density,
+            tracer_fraction=args.tracer_fraction, tracer_collisions=per_replica,
+            transient=args.transient, cell_size=args.cell_size,
+            rescale_fraction=args.rescale_fraction, tc=args.tc,
+            allow_unstable=args.allow_unstable, max_lag=max_lag, msd_max_collisions=msd)
+    except ValueError as exc:
+        msg = str(exc)
+        for field, opt in names.items():
+            if msg.startswith(field + " "):
+                msg = opt + msg[len(field):]
+        raise UsageError(msg) from None
+    return params, total
+
+
+def run(args) -> int:
+    from edmd import ClusteringWarning, run_point
+
+    from .store import json_default
+
+    params, total = build_parameters(args)
+    log_tracers = None if args.log_tracers is None else list(range(min(args.log_tracers,
+                                                                       params.n_tracers)))
+    with warnings.catch_warnings():
+        if args.quiet or args.json:
+            warnings.simplefilter("ignore", ClusteringWarning)
+        out = run_point(params, args.replicas, args.seed, workers=args.workers, quiet=args.quiet,
+                        output=args.output, command=" ".join(["hcs-tracer"] + sys.argv[1:]),
+                        tracer_collisions_requested=total, trajectory=args.trajectory,
+                        frame_interval=args.frame_interval, frame_clock=args.frame_clock,
+                        collision_log=args.collision_log, log_tracers=log_tracers)
+    if args.json:
+        print(json.dumps(out, default=json_default))
+        return 0
+    print(format_summary(out))
+    return 0
+
+
+def _pm(v, e, spec=".4f"):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "undefined"
+    if e is None or (isinstance(e, float) and not math.isfinite(e)):
+        return format(v, spec)
+    return f"{format(v, spec)} ± {format(e, spec)}"
+
+
+def format_summary(out: dict, terms: int = 5) -> str:
+    th = out.get("theory") or {}
+    lines = [
+        f"EDMD  alpha={out['alpha']:g} alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
+        f"sigma0/sigma={out['size_ratio']:g}  seed={out['seed']}",
+        f"  {out['replicas']} replicas, {out['tracer_collisions']:,} counted tracer collisions; "
+        f"N={out['particles']} ({out['tracers']} tracers), n sigma^3={out['density']:g}, "
+        f"L={out['box_length']:.1f} (L_c={out['critical_length']:.1f}), cell {out['cell_size']:.2f}",
+        "",
+        "  k   c_{k+1}/c_k            theory Omega",
+    ]
+    omega = th.get("perseverance")
+    for k in range(min(terms, len(out["ratios"]))):
+        lines.append(f"  {k + 1}   {_pm(out['ratios'][k], out['ratios_se'][k])}     "
+                     f"{'' if omega is None else format(omega, '.4f')}")
+    rows = [
+        ("MSD per collision (sum c_k)", "msd_per_collision", "msd_per_collision"),
+        ("<r> (ell)", "mean_free_path", None),
+        ("<r^2> (ell^2)", "mean_square_free_path", None),
+        ("kappa = <r^2>/(2<r>^2)", "kappa", None),
+        ("<omega>", "mean_persistence_ratio", "mean_persistence_ratio"),
+        ("<v1/v2>", "velocity_ratio", "velocity_ratio"),
+        ("<v1>/<v2>", "mean_velocity_ratio", None),
+        ("T0/T", "temperature_ratio", "temperature_ratio"),
+        ("a2 (gas)", "a2", "a2"),
+        ("nu0/nu (counted)", "collision_frequency_ratio", "upsilon"),
+        ("zeta/nu per collision", "cooling_rate", "cooling_rate_counted"),
+        ("nu/nu_Maxwell (gas, chi)", "gas_collision_frequency_ratio", None),
+        ("P/(n T)", "compressibility_factor", None),
+        ("max shear amplitude", "max_shear_amplitude", None),
+    ]
+    lines.append("")
+    for label, key, tkey in rows:
+        if key not in out:
+            continue
+        theory_v = th.get(tkey) if tkey else None
+        t = "" if theory_v is None else f"   theory {theory_v:.4f}"
+        lines.append(f"  {label:<28} {_pm(out.get(key), out.get(key + '_se'))}{t}")
+    lines.append("")
+    if out.get("clustering_warning"):
+        lines.append("  WARNING: the gas became inhomogeneous (see max shear amplitude)")
+    lines.append(f"  wall {out['wall_seconds']:.1f} s, {out['collisions_per_second'] / 1e3:.0f} k "
+                 f"collisions/s and {out['events_per_second'] / 1e6:.2f} M events/s per core; "
+                 f"physical time {out.get('physical_time', float('nan')):.4g}")
+    return "\n".join(lines)

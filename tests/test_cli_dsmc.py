@@ -1,0 +1,98 @@
+"""`hcs-tracer dsmc` and `hcs-tracer inspect`: JSON keys, exit codes, run files, reproducibility."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from hcs_tracer.cli import main
+
+SMALL = ["--alpha", "0.8", "--tracer-collisions", "60000", "--replicas", "2", "--gas-particles",
+         "500", "--tracers", "200", "--max-lag", "8", "--msd-max-collisions", "16", "--quiet"]
+
+REQUIRED_KEYS = ("method", "alpha", "alpha0", "mass_ratio", "size_ratio", "seed", "replicas",
+                 "tracer_collisions", "c", "c_se", "ratios", "ratios_se", "msd_per_collision",
+                 "msd_per_collision_se", "mean_free_path", "mean_square_free_path", "kappa",
+                 "velocity_ratio", "mean_velocity_ratio", "mean_persistence_ratio",
+                 "temperature_ratio", "a2", "wall_seconds", "collisions_per_second", "theory")
+
+
+def _json(capsys, argv):
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_json_has_the_contract_keys(capsys):
+    out = _json(capsys, ["dsmc", *SMALL, "--seed", "3", "--json", "--workers", "1"])
+    for key in REQUIRED_KEYS:
+        assert key in out, key
+    assert out["method"] == "dsmc" and out["seed"] == 3 and out["replicas"] == 2
+    assert out["tracer_collisions"] == 60000
+    assert len(out["ratios"]) >= 5 and len(out["ratios_se"]) == len(out["ratios"])
+    assert out["c"][0] == 1.0
+    assert out["theory"]["alpha"] == 0.8 and "perseverance" in out["theory"]
+    assert out["collisions_per_second"] > 0
+
+
+def test_same_seed_identical_for_any_workers(capsys):
+    a = _json(capsys, ["dsmc", *SMALL, "--seed", "5", "--json", "--workers", "1"])
+    b = _json(capsys, ["dsmc", *SMALL, "--seed", "5", "--json", "--workers", "2"])
+    for key in ("c", "ratios", "ratios_se", "msd_per_collision", "kappa", "temperature_ratio", "a2",
+                "mean_persistence_ratio"):
+        assert a[key] == b[key], key
+
+
+def test_human_output(capsys):
+    assert main(["dsmc", *SMALL, "--workers", "1"]) == 0
+    text = capsys.readouterr().out
+    assert "c_{k+1}/c_k" in text and "T0/T" in text
+
+
+@pytest.mark.parametrize("args, word", [
+    (["--alpha", "0"], "--alpha"), (["--alpha", "1.5"], "--alpha"),
+    (["--alpha", "0.8", "--alpha0", "2"], "--alpha0"),
+    (["--alpha", "0.8", "--mass-ratio", "0"], "--mass-ratio"),
+    (["--alpha", "0.8", "--size-ratio", "-1"], "--size-ratio"),
+    (["--alpha", "0.8", "--tracer-collisions", "500", "--max-lag", "50"], "--tracer-collisions"),
+    (["--alpha", "0.8", "--tracer-collisions", "abc"], "--tracer-collisions"),
+    (["--alpha", "0.8", "--replicas", "0"], "--replicas"),
+])
+def test_bad_input_exits_2_naming_the_parameter(args, word, capsys):
+    assert main(["dsmc", *args, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert word in err
+    assert "Traceback" not in err
+
+
+def test_output_file_and_inspect(tmp_path, capsys):
+    path = tmp_path / "run.h5"
+    out = _json(capsys, ["dsmc", *SMALL, "--seed", "9", "--json", "--workers", "1",
+                         "--output", str(path)])
+    assert main(["inspect", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "dsmc" in text and "seed            9" in text and "c2/c1" in text
+    info = _json(capsys, ["inspect", str(path), "--json"])
+    assert info["method"] == "dsmc" and info["seed"] == 9
+    assert info["parameters"]["gas_particles"] == 500
+    assert "length" in info["units"] and info["package_version"]
+    assert len(info["replicas"]) == 2 and all(r["has_analysis"] for r in info["replicas"])
+    assert info["summary"]["ratios"] == out["ratios"]
+    # the stored accumulators reproduce the summary
+    import h5py
+
+    from analysis import ReplicaEnsemble, TracerAccumulator
+    with h5py.File(path, "r") as f:
+        accs = [TracerAccumulator.load(f["replicas"][k]["analysis"]) for k in sorted(f["replicas"])]
+    assert ReplicaEnsemble(accs).to_dict()["ratios"] == out["ratios"]
+
+
+def test_inspect_missing_file(capsys):
+    assert main(["inspect", "/nonexistent/run.h5"]) == 2
+    assert "FILE" in capsys.readouterr().err
+
+
+def test_console_script_runs():
+    r = subprocess.run([sys.executable, "-m", "hcs_tracer.cli", "dsmc", "--help"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "--tracer-collisions" in r.stdout

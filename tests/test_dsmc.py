@@ -1,0 +1,311 @@
+"""Physics checks of the DSMC kernels and of dsmc.simulate against exact or independent values.
+
+Statistical assertions are within stated multiples of the standard error, with fixed seeds.
+"""
+
+import math
+
+import numba
+import numpy as np
+import pytest
+
+import theory
+from dsmc import DSMCParameters, initial_state, simulate
+from dsmc import _kernels as K
+from dsmc.simulation import NU_MAXWELL, T_REF, _Buffers, _run_kernel
+
+
+# ---------------------------------------------------------------- primitives
+@numba.njit(cache=True)
+def _draw_unit_vectors(rng, n):
+    st = rng[0]
+    out = np.empty((n, 3))
+    for i in range(n):
+        x, y, z, st = K._unit_vector(st)
+        out[i, 0] = x
+        out[i, 1] = y
+        out[i, 2] = z
+    rng[0] = st
+    return out
+
+
+@numba.njit(cache=True)
+def _gas_collision(gv, i, j, half_1pa, rng):
+    """One gas collision with the kernel's rule; also returns the e it drew."""
+    st = rng[0]
+    gs = np.sqrt((gv ** 2).sum(axis=1))
+    gx = gv[i, 0] - gv[j, 0]
+    gy = gv[i, 1] - gv[j, 1]
+    gz = gv[i, 2] - gv[j, 2]
+    gn = math.sqrt(gx * gx + gy * gy + gz * gz)
+    ex, ey, ez, _ = K._unit_vector(st)  # the draw the rule will make from this state
+    de2, smax, st = K._gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st)
+    rng[0] = st
+    return np.array([ex, ey, ez]), de2
+
+
+def test_rng_is_seeded_and_uniform():
+    a = _draw_unit_vectors(K.seed_rng(7), 20000)
+    b = _draw_unit_vectors(K.seed_rng(7), 20000)
+    c = _draw_unit_vectors(K.seed_rng(8), 20000)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    assert np.allclose(np.linalg.norm(a, axis=1), 1.0, atol=1e-12)
+    # isotropy: <e> = 0, <e e^T> = I/3 (SE of a mean of x^2: sqrt(4/45/n))
+    assert np.all(np.abs(a.mean(axis=0)) < 4 * math.sqrt(1 / 3 / a.shape[0]))
+    assert np.all(np.abs((a ** 2).mean(axis=0) - 1 / 3) < 4 * math.sqrt(4 / 45 / a.shape[0]))
+
+
+def test_contact_direction_has_the_hard_sphere_weight():
+    # sigma = (g_hat - e)/|g_hat - e| with e isotropic must have density
+    # (sigma.g_hat) Theta(sigma.g_hat) on the sphere: x = sigma.g_hat has pdf 2x on
+    # [0, 1], so <x> = 2/3 and <x^2> = 1/2.
+    e = _draw_unit_vectors(K.seed_rng(3), 40000)
+    ghat = np.array([0.3, -0.4, 0.866])
+    ghat /= np.linalg.norm(ghat)
+    s = ghat - e
+    s /= np.linalg.norm(s, axis=1)[:, None]
+    x = s @ ghat
+    n = x.size
+    assert x.min() >= 0
+    assert abs(x.mean() - 2 / 3) < 4 * math.sqrt(1 / 18 / n)
+    assert abs((x ** 2).mean() - 0.5) < 4 * math.sqrt(1 / 12 / n)
+
+
+@pytest.mark.parametrize("alpha", [1.0, 0.7, 0.3])
+def test_gas_collision_is_the_app_b_rule(alpha):
+    rng = K.seed_rng(11)
+    v = np.array([[0.3, -1.2, 0.5], [-0.7, 0.4, 1.1], [0.0, 0.0, 0.0]])
+    gv = v.copy()
+    e, de2 = _gas_collision(gv, 0, 1, 0.5 * (1 + alpha), rng)
+    g = v[0] - v[1]
+    sigma = (g / np.linalg.norm(g) - e) / np.linalg.norm(g / np.linalg.norm(g) - e)
+    assert sigma @ g > 0
+    jump = 0.5 * (1 + alpha) * (g @ sigma) * sigma  # mu_ij = 1/2 for equal masses
+    assert np.allclose(gv[0], v[0] - jump, atol=1e-13)
+    assert np.allclose(gv[1], v[1] + jump, atol=1e-13)
+    assert np.allclose(gv[0] + gv[1], v[0] + v[1], atol=1e-13)  # momentum
+    # kinetic energy lost: (1 - alpha^2)/4 (g.sigma)^2 for m = 1
+    assert de2 == pytest.approx(-(1 - alpha ** 2) / 2 * (g @ sigma) ** 2, abs=1e-12)
+
+
+@numba.njit(cache=True)
+def _tracer_collision(v_tracer, v_gas, mu_1pa0, lam, w, rng):
+    st = rng[0]
+    tu = v_tracer.reshape(1, 3) / lam
+    ts = np.array([math.sqrt((tu ** 2).sum())])
+    tpos = np.array([[1.0, 2.0, 3.0]])
+    tw = np.array([0.25])
+    ev_t = np.zeros(1, np.int64)
+    ev_time = np.zeros(1)
+    ev_pos = np.zeros((1, 3))
+    ev_pre = np.zeros((1, 3))
+    ev_post = np.zeros((1, 3))
+    g = v_tracer - v_gas
+    gn = math.sqrt((g ** 2).sum())
+    ex, ey, ez, _ = K._unit_vector(st)
+    s, st = K._tracer_collide(0, g[0], g[1], g[2], gn, tu, ts, tpos, tw, lam, w, 7.0, mu_1pa0, st,
+                              True, 0, ev_t, ev_time, ev_pos, ev_pre, ev_post, 1.0)
+    return np.array([ex, ey, ez]), ev_pos[0], ev_pre[0], ev_post[0], tu[0] * lam, s * lam
+
+
+@pytest.mark.parametrize("alpha0, mass_ratio, lam", [(1.0, 1.0, 1.0), (0.6, 2.5, 3.0), (0.3, 0.2, 1e-3)])
+def test_tracer_collision_is_eq_a1(alpha0, mass_ratio, lam):
+    v1 = np.array([0.8, -0.1, 0.4])
+    v = np.array([-0.3, 0.9, -0.6])
+    mu = 1 / (1 + mass_ratio)
+    e, pos, pre, post, stored, speed = _tracer_collision(v1, v, mu * (1 + alpha0), lam, 2.25,
+                                                         K.seed_rng(5))
+    g = v1 - v
+    ghat = g / np.linalg.norm(g)
+    sigma = (ghat - e) / np.linalg.norm(ghat - e)
+    v2 = v1 - mu * (1 + alpha0) * (sigma @ g) * sigma  # Eq. (a1)
+    assert np.allclose(pre, v1, rtol=1e-13)
+    assert np.allclose(post, v2, rtol=1e-12, atol=1e-14)
+    assert np.allclose(stored, v2, rtol=1e-12, atol=1e-14)
+    assert speed == pytest.approx(np.linalg.norm(v2), rel=1e-12)
+    # the tracer moved with its stored (epoch-unit) velocity v1/lam over dW = 2.25 - 0.25
+    assert np.allclose(pos, np.array([1.0, 2.0, 3.0]) + v1 / lam * 2.0, rtol=1e-13)
+
+
+# ------------------------------------------------------------ the process
+def _short_run(alpha, alpha0=None, mass_ratio=1.0, size_ratio=1.0, n_gas=2000, n_tr=500,
+               n_events=200_000, seed=1, **kw):
+    alpha0 = alpha if alpha0 is None else alpha0
+    p = DSMCParameters(alpha=alpha, alpha0=alpha0, mass_ratio=mass_ratio, size_ratio=size_ratio,
+                       gas_particles=n_gas, tracers=n_tr, max_lag=8, msd_max_collisions=16, **kw)
+    return p, simulate(p, seed, n_events)
+
+
+def test_majorants_are_rigorous_and_thermostat_holds_temperature():
+    p = DSMCParameters(alpha=0.5, alpha0=0.5, mass_ratio=0.3, gas_particles=1000, tracers=300)
+    st = initial_state(p, seed=2)
+    buf = _Buffers(1 << 14)
+    for _ in range(20):
+        _run_kernel(st, p, buf, 1 << 14, 1 << 62, False)
+        lam = st.fs[K.F_LAMBDA]
+        # the bounds hold for the stored speeds the tests use, which are the speeds
+        assert st.fs[K.F_VMAX] >= st.gas_speed.max()
+        assert st.fs[K.F_UMAX] >= st.tracer_speed.max()
+        assert np.allclose(st.gas_speed, np.sqrt((st.gas_velocity ** 2).sum(axis=1)),
+                           rtol=1e-13, atol=0)
+        assert np.allclose(st.tracer_speed, np.sqrt((st.tracer_velocity ** 2).sum(1)),
+                           rtol=1e-13, atol=0)
+        assert 0 < lam < 1e101
+        # temperature: between T_ref/2 and T_ref (rescaled every N_gas collisions)
+        t = (st.gas_velocity ** 2).sum() / (3 * p.gas_particles)
+        assert 0.3 * T_REF < t <= T_REF * (1 + 1e-9)
+        assert st.fs[K.F_E2] == pytest.approx((st.gas_velocity ** 2).sum(), rel=1e-9)
+    assert st.ic[K.I_VIOLATIONS] == 0
+    # total gas momentum stays zero (collisions conserve it; rescaling multiplies it)
+    assert np.abs(st.gas_velocity.sum(axis=0)).max() < 1e-9
+
+
+def test_free_paths_are_exact_straight_flights_elastic():
+    # elastic: r_i = v_post(i-1) * (t_i - t_{i-1}) exactly (times in 1/nu_M units)
+    p = DSMCParameters(alpha=1.0, alpha0=1.0, mass_ratio=1.7, size_ratio=0.6,
+                       gas_particles=1000, tracers=50)
+    st = initial_state(p, seed=4)
+    buf = _Buffers(20000)
+    k = _run_kernel(st, p, buf, 20000, 1 << 62, True)
+    ev = buf.events.head(k)
+    for t in range(5):
+        rows = np.flatnonzero(ev.tracer == t)
+        r = np.diff(ev.position[rows], axis=0)
+        dt = np.diff(ev.time[rows])  # kernel units ell / v_th here (not yet converted)
+        pred = ev.v_post[rows[:-1]] * dt[:, None]
+        assert np.allclose(r, pred, rtol=1e-9, atol=1e-10)
+
+
+def test_free_paths_follow_the_velocity_through_rescaling_and_renormalisation():
+    # strong inelasticity, long run: LAMBDA passes 1e100 and tracer units are
+    # renormalised; paths must still be straight flights along v_post.
+    p = DSMCParameters(alpha=0.2, alpha0=0.5, gas_particles=300, tracers=20)
+    st = initial_state(p, seed=9)
+    buf = _Buffers(1 << 16)
+    _run_kernel(st, p, buf, 1 << 62, 400_000, False)
+    assert st.ic[K.I_RENORM] >= 1
+    renorm0 = st.ic[K.I_RENORM]
+    positions, vpost, tracer = [], [], []
+    while st.ic[K.I_RENORM] == renorm0:
+        k = _run_kernel(st, p, buf, 1 << 16, 1 << 62, True)
+        ev = buf.events.head(k)
+        positions.append(ev.position.copy())
+        vpost.append(ev.v_post.copy())
+        tracer.append(ev.tracer.copy())
+    pos, vp, tr = np.concatenate(positions), np.concatenate(vpost), np.concatenate(tracer)
+    for t in range(3):
+        rows = np.flatnonzero(tr == t)
+        r = np.diff(pos[rows], axis=0)
+        v = vp[rows[:-1]]
+        cos = (r * v).sum(1) / (np.linalg.norm(r, axis=1) * np.linalg.norm(v, axis=1))
+        assert np.all(cos > 1 - 1e-9)
+
+
+def test_same_seed_same_run_bit_for_bit():
+    _, (a1, s1) = _short_run(0.7, n_events=50_000, seed=3)
+    _, (a2, s2) = _short_run(0.7, n_events=50_000, seed=3)
+    _, (a3, _) = _short_run(0.7, n_events=50_000, seed=4)
+    assert np.array_equal(a1.dot_products, a2.dot_products)
+    assert s1["a2"] == s2["a2"] and s1["gas_collisions"] == s2["gas_collisions"]
+    assert not np.array_equal(a1.dot_products, a3.dot_products)
+
+
+def test_elastic_gas_is_maxwellian_and_matches_elastic_numbers():
+    p, (acc, s) = _short_run(1.0, n_gas=4000, n_tr=2000, n_events=1_500_000, seed=5)
+    # a2 of a Maxwellian sample: ~0 (sample-ratio bias O(1/N), spread ~ sqrt(8/(3N)))
+    assert abs(s["a2"]) < 0.01
+    # <omega> = 0.405806 (Chapman & Cowling; NOTES.md); per-collision SD of
+    # (v2/v1) cos theta is ~0.6, collisions correlated weakly -> SE ~ 0.6/sqrt(n)
+    se = 0.6 / math.sqrt(acc.n_collisions)
+    assert abs(acc.mean_persistence_ratio - 0.405806) < 5 * se
+    assert abs(float(theory.mean_persistence_ratio(1, 1, 1, 1)) - 0.405806) < 1e-5
+    # kappa = <r^2>/(2<r>^2) = 1.0506 (Sec. VI): SD of r^2/(2<r>^2) ~ 1.6
+    assert abs(acc.kappa - 1.0506) < 5 * 1.6 / math.sqrt(acc.n_free_paths) + 0.002
+    # <r> = the Maxwell mean free path ell = 1 (tracer = gas particle)
+    assert abs(acc.mean_free_path - 1.0) < 0.01
+    # counted collision frequency = Maxwellian (1 - a2/16) = 1 in units of nu_M
+    n_coll = s["gas_collisions"]
+    assert abs(s["collision_frequency"] - (1 - s["a2"] / 16)) < 5 / math.sqrt(n_coll) + 0.002
+    assert abs(s["collision_frequency_ratio"] - 1.0) < 0.01
+    assert abs(s["temperature_ratio"] - 1.0) < 0.01
+
+
+def test_hcs_gas_a2_and_collision_frequency():
+    alpha = 0.7
+    p, (acc, s) = _short_run(alpha, n_gas=10000, n_tr=2000, n_events=400_000, seed=6)
+    a2_vne = float(theory.hcs_fourth_cumulant(alpha))
+    # van Noije-Ernst first Sonine a2 = -0.0121 at alpha = 0.7, good to ~10% there;
+    # finite N shifts a2 by O(10/N)
+    assert abs(s["a2"] - a2_vne) < 0.004, (s["a2"], a2_vne)
+    # counted frequency carries (1 - a2/16) relative to the Maxwellian nu_M
+    assert abs(s["collision_frequency"] - (1 - s["a2"] / 16)) < 0.003
+    # stationarity: first and second halves agree (16 samples per half; SD of one
+    # sample of T0/T with 2000 tracers ~ sqrt(2/3/2000) = 0.018 -> SE of the difference
+    # ~0.0065; of a2 with 10^4 gas particles ~ sqrt(8/3/1e4)/4 ~ 0.004 per half)
+    assert abs(s["a2_first_half"] - s["a2_second_half"]) < 0.02
+    assert abs(s["temperature_ratio_first_half"] - s["temperature_ratio_second_half"]) < 0.026
+    assert abs(s["temperature_ratio"] - float(theory.temperature_ratio(alpha, alpha, 1, 1))) < 0.02
+
+
+def test_table1_elastic_row_fast():
+    """Visible row alpha = alpha0 = 1 of Table I: c2/c1, c3/c2 within 3 combined SE + 0.001."""
+    from dsmc.replicas import run_point
+    from theory import TABLE1_COMPLETE_ROWS, TABLE1_SE_RESOLUTION
+
+    row = [r for r in TABLE1_COMPLETE_ROWS if r["alpha"] == 1.0][0]
+    out = run_point(1.0, 1.0, 1.0, 1.0, tracer_collisions=2_400_000, replicas=4, seed=2024,
+                    workers=1, gas_particles=4000, tracers=4000, max_lag=16,
+                    msd_max_collisions=32)
+    for k in range(2):
+        ours, se = out["ratios"][k], out["ratios_se"][k]
+        paper = row["ratios"][k]
+        paper_se = max(row["ratios_se"][k], TABLE1_SE_RESOLUTION)
+        assert abs(ours - paper) <= 3 * math.hypot(se, paper_se) + 0.001, (k, ours, se, paper)
+
+
+def test_blocked_variant_runs_and_agrees():
+    # the time-stepped variant with a small step gives the same c2/c1 within errors
+    _, (a_exact, _) = _short_run(0.8, n_gas=2000, n_tr=1000, n_events=300_000, seed=8)
+    _, (a_dt, s_dt) = _short_run(0.8, n_gas=2000, n_tr=1000, n_events=300_000, seed=8, dt=0.05)
+    assert s_dt["counted_tracer_collisions"] >= 300_000
+    r1 = a_exact.batch_estimate("ratios")
+    r2 = a_dt.batch_estimate("ratios")
+    assert abs(r1[0][0] - r2[0][0]) < 4 * math.hypot(r1[1][0], r2[1][0]) + 0.002
+
+
+@pytest.mark.parametrize("bad, name", [
+    (dict(alpha=0.0), "alpha"), (dict(alpha=1.5), "alpha"), (dict(alpha0=-0.1), "alpha0"),
+    (dict(mass_ratio=0.0), "mass_ratio"), (dict(size_ratio=-2.0), "size_ratio"),
+    (dict(gas_particles=10), "gas_particles"), (dict(dt=-1.0), "dt"),
+])
+def test_bad_parameters_name_the_parameter(bad, name):
+    kw = dict(alpha=0.8, alpha0=0.8)
+    kw.update(bad)
+    with pytest.raises(ValueError, match=name):
+        DSMCParameters(**kw)
+
+
+def test_too_few_collisions_for_k():
+    p = DSMCParameters(alpha=0.8, alpha0=0.8, gas_particles=200, tracers=100, max_lag=50)
+    with pytest.raises(ValueError, match="max_lag"):
+        simulate(p, 1, 1000)
+
+
+def test_time_unit_is_the_mean_free_time():
+    # events' time in units of 1/nu_M: a gas-like tracer's mean free time is 1/(1 - a2/16) ~ 1
+    p, (acc, s) = _short_run(1.0, n_gas=2000, n_tr=1000, n_events=200_000, seed=12)
+    assert abs(acc.mean_free_time - 1.0) < 0.02
+    assert NU_MAXWELL == pytest.approx(2 / math.sqrt(math.pi))
+
+
+def test_elastic_light_tracer_equipartition_and_exact_elastic_values():
+    # alpha = alpha0 = 1: Maxwellian gas and tracer at the same temperature (T0/T = 1 exactly),
+    # Eq. (omegral) is exact, and nu0/nu = Upsilon = sqrt((1 + m0/m)/(2 m0/m)) exactly
+    m0 = 0.5
+    p, (acc, s) = _short_run(1.0, mass_ratio=m0, n_gas=2000, n_tr=2000, n_events=600_000, seed=13)
+    assert abs(s["temperature_ratio"] - 1.0) < 0.01
+    omega = float(theory.mean_persistence_ratio(1.0, 1.0, m0, 1.0))
+    assert abs(acc.mean_persistence_ratio - omega) < 5 * 0.6 / math.sqrt(acc.n_collisions)
+    ups = math.sqrt((1 + m0) / (2 * m0))
+    assert abs(float(theory.upsilon(1.0, 1.0, m0, 1.0)) - ups) < 1e-9
+    assert abs(s["collision_frequency_ratio"] - ups) < 0.01

@@ -1,0 +1,299 @@
+"""Event-driven MD: exact relations of hard spheres, Haff's law, failure modes, determinism.
+
+References the code did not produce: the Carnahan-Starling contact value chi
+(collision frequency 4 n sigma^2 chi sqrt(pi T/m) and pressure P/(nT) = 1 +
+4 phi chi are exact given chi = g(sigma)); the first-Sonine HCS cooling rate of
+theory (NOTES.md); energy conservation; hand-built configurations.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import theory
+from edmd import (ClusteringWarning, EDMDParameters, EDMDSimulation, InelasticCollapseError,
+                  carnahan_starling_chi, simulate)
+from edmd import _kernels as K
+
+
+def _elastic(phi, particles, collisions, seed=11):
+    n = 6.0 * phi / math.pi
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, particles=particles, density=n,
+                       tracer_collisions=2 * collisions, transient=3.0, max_lag=2,
+                       msd_max_collisions=2)
+    return simulate(p, seed)
+
+
+# ---------------------------------------------------------------- elastic gas
+@pytest.mark.parametrize("phi", [0.01, 0.1, 0.2])
+def test_elastic_collision_frequency_and_pressure_match_carnahan_starling(phi):
+    # 2e5 collisions: the relative SE of both estimates is ~0.2-0.3 %, the tolerance 1 %.
+    acc, s = _elastic(phi, particles=1000 if phi > 0.05 else 500, collisions=100_000)
+    chi = float(carnahan_starling_chi(phi))
+    assert s["gas_collision_frequency_ratio"] == pytest.approx(chi, rel=0.01)
+    assert s["compressibility_factor"] == pytest.approx(1.0 + 4.0 * phi * chi, rel=0.01)
+
+
+def test_elastic_energy_is_conserved_and_spheres_never_overlap():
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, particles=800, density=0.2, tracer_collisions=10)
+    sim = EDMDSimulation(p, seed=5)
+    e0 = sim.kinetic_energy()
+    for _ in range(10):
+        sim.advance(collisions=sim.collisions + 20_000)
+        assert sim.check_overlaps(tolerance=1e-9) > -1e-9
+    assert sim.collisions == 200_000
+    assert abs(sim.kinetic_energy() / e0 - 1.0) < 1e-11
+    assert sim.state.counters[K.C_RESCALES] == 0
+
+
+@pytest.mark.slow
+def test_elastic_energy_conserved_over_a_million_collisions():
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, particles=2000, density=0.1, tracer_collisions=10)
+    sim = EDMDSimulation(p, seed=6)
+    e0 = sim.kinetic_energy()
+    sim.advance(collisions=1_000_000)
+    assert abs(sim.kinetic_energy() / e0 - 1.0) < 1e-11
+    sim.check_overlaps(tolerance=1e-9)
+
+
+def test_momentum_stays_zero_and_positions_unwrap_continuously():
+    p = EDMDParameters(alpha=0.7, alpha0=0.7, particles=500, density=0.05, tracer_collisions=10)
+    sim = EDMDSimulation(p, seed=2)
+    r0 = sim.unwrapped_positions()
+    sim.advance(collisions=30_000)  # many rescales at alpha = 0.7
+    st = sim.state
+    assert st.counters[K.C_RESCALES] > 3
+    pmom = (st.mass[:, None] * st.vel).sum(axis=0)
+    assert np.linalg.norm(pmom) < 1e-9 * math.sqrt(2 * sim.kinetic_energy() * st.mass.sum())
+    pos, img = sim.positions()
+    assert np.all((pos >= 0) & (pos < st.L))
+    # unwrapped displacement is what the particles really travelled: far more than L for some
+    disp = sim.unwrapped_positions() - r0
+    assert np.max(np.abs(disp)) > st.L
+    sim.check_overlaps()
+
+
+# ------------------------------------------------------------------- Haff's law
+@pytest.mark.parametrize("alpha", [0.9, 0.7])
+def test_haff_cooling_rate_per_collision_matches_sonine_theory(alpha):
+    p = EDMDParameters(alpha=alpha, alpha0=alpha, particles=1000, density=0.02,
+                       tracer_collisions=150_000, transient=5.0, max_lag=2, msd_max_collisions=2)
+    acc, s = simulate(p, seed=21)
+    a2 = float(theory.hcs_fourth_cumulant(alpha))
+    # zeta/nu with nu the Maxwellian frequency; a counted frequency carries (1 - a2/16) (NOTES.md),
+    # and the measured rate is per counted collision per particle.
+    expected = float(theory.cooling_rate_sonine(alpha)) / (1.0 - a2 / 16.0)
+    assert s["cooling_rate"] == pytest.approx(expected, rel=0.02)
+    assert s["rescales"] >= 2
+
+
+def test_haff_law_holds_in_physical_time_across_rescales():
+    # T(t) = T(0)/(1 + t/t_zeta)^2  <=>  T^(-1/2) linear in the physical time.
+    p = EDMDParameters(alpha=0.8, alpha0=0.8, particles=1000, density=0.02,
+                       tracer_collisions=120_000, transient=2.0, sample_interval=2.0,
+                       max_lag=2, msd_max_collisions=2)
+    res = simulate(p, seed=4)
+    t = res.series["physical_time"]
+    y = res.series["temperature"] ** -0.5
+    assert res.scalars["rescales"] >= 3
+    coef = np.polyfit(t, y, 1)
+    resid = y - np.polyval(coef, t)
+    assert np.max(np.abs(resid)) < 0.01 * (y[-1] - y[0])
+    # slope = (zeta/nu)(nu_counted/sqrt T)/2, from the measured rate and frequency
+    slope = s_slope = 0.5 * res.scalars["cooling_rate"] * res.scalars["gas_collision_frequency_ratio"] \
+        * 4 * math.sqrt(math.pi) * p.density * math.sqrt(3 * (p.particles - 1) / (3 * p.particles))
+    assert coef[0] == pytest.approx(slope, rel=0.03), s_slope
+
+
+# ---------------------------------------------------------------- failure modes
+def test_box_larger_than_critical_length_is_refused_unless_allowed():
+    with pytest.raises(ValueError, match="critical size L_c"):
+        EDMDParameters(alpha=0.7, alpha0=0.7, particles=30_000, density=0.05)
+    p = EDMDParameters(alpha=0.7, alpha0=0.7, particles=30_000, density=0.05, allow_unstable=True)
+    assert p.box_length > p.critical_length
+    lc = float(theory.critical_length(0.7)) / (math.sqrt(2) * math.pi * 0.05)
+    assert p.critical_length == pytest.approx(lc)
+
+
+def test_shear_instability_of_a_box_above_critical_size_is_detected():
+    # L = 1.41 L_c at alpha = 0.3: the longest transverse velocity mode grows out of the noise
+    p = EDMDParameters(alpha=0.3, alpha0=0.3, particles=8000, density=0.1, allow_unstable=True,
+                       tracer_collisions=8000 * 30, transient=1, sample_interval=2, max_lag=2,
+                       msd_max_collisions=2)
+    assert p.box_length > 1.4 * p.critical_length
+    with pytest.warns(ClusteringWarning, match="inhomogeneous"):
+        res = simulate(p, seed=1)
+    amp = res.series["shear_amplitude"]
+    assert amp[0] < 4.0 < amp[-1] and res.scalars["clustering_warning"] == 1.0
+
+
+def _three_in_a_line(tc):
+    L = 10.0
+    p = EDMDParameters(alpha=0.05, alpha0=0.05, particles=3, density=3 / L**3,
+                       tracer_collisions=10, tc=tc)
+    pos = np.array([[2.0, 5, 5], [3.5, 5, 5], [5.0, 5, 5]])
+    vel = np.array([[1.0, 0, 0], [0, 0, 0], [-1.0, 0, 0]])
+    return EDMDSimulation(p, 0, positions=pos, velocities=vel)
+
+
+def test_inelastic_collapse_is_detected_and_the_tc_model_prevents_it():
+    # three spheres on a line with alpha < 7 - 4 sqrt 3 collapse (McNamara & Young)
+    sim = _three_in_a_line(tc=0.0)
+    with pytest.raises(InelasticCollapseError, match="--tc"):
+        sim.advance(collisions=50_000, md_time=50.0)
+    sim = _three_in_a_line(tc=1e-3)
+    sim.advance(collisions=50_000, md_time=50.0)
+    assert sim.time == 50.0
+    assert sim.state.counters[K.C_ELASTIC_TC] > 0
+
+
+def test_tracers_do_not_interact_with_each_other():
+    L = 12.0
+    p = EDMDParameters(alpha=0.8, alpha0=0.8, mass_ratio=2.0, particles=3, density=1 / L**3,
+                       tracer_fraction=0.67, tracer_collisions=10)
+    assert p.n_tracers == 2 and p.gas_particles == 1
+    pos = np.array([[3.0, 6, 6], [6.0, 6, 6], [6.0, 1.0, 1.0]])  # two tracers head-on, gas aside
+    vel = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0.0, 0.0, 0.01]])
+    sim = EDMDSimulation(p, 0, positions=pos, velocities=vel)
+    sim.advance(md_time=2.5)
+    assert sim.collisions == 0
+    np.testing.assert_allclose(sim.unwrapped_positions()[:2, 0], [5.5, 3.5], atol=1e-12)
+
+
+def test_bad_parameters_name_the_parameter():
+    with pytest.raises(ValueError, match="alpha"):
+        EDMDParameters(alpha=1.5, alpha0=0.5)
+    with pytest.raises(ValueError, match="density"):
+        EDMDParameters(alpha=0.9, alpha0=0.9, density=-1.0)
+    with pytest.raises(ValueError, match="packing fraction"):
+        EDMDParameters(alpha=0.9, alpha0=0.9, density=0.9)
+    with pytest.raises(ValueError, match="cell_size"):
+        EDMDParameters(alpha=0.9, alpha0=0.9, cell_size=0.5)
+
+
+# ---------------------------------------------------------- tracers, events, seeds
+def test_tracer_events_follow_the_contract_and_the_tracer_limit_setup():
+    p = EDMDParameters(alpha=0.8, alpha0=0.7, mass_ratio=2.0, size_ratio=0.5, particles=1000,
+                       density=0.02, tracer_fraction=0.05, tracer_collisions=3000, transient=2,
+                       max_lag=4, msd_max_collisions=8)
+    rows = []
+    res = simulate(p, seed=8, on_events=lambda ev, tp: rows.append((ev.tracer.copy(),
+                                                                    ev.time.copy(), tp.copy())))
+    tracer = np.concatenate([r[0] for r in rows])
+    time = np.concatenate([r[1] for r in rows])
+    tphys = np.concatenate([r[2] for r in rows])
+    assert tracer.size == 3000 == res.accumulator.n_collisions
+    assert tracer.min() >= 0 and tracer.max() < p.n_tracers == 50
+    assert np.all(np.diff(time) >= 0) and np.all(np.diff(tphys) >= 0)
+    assert res.scalars["temperature_ratio"] == pytest.approx(
+        float(theory.temperature_ratio(0.8, 0.7, 2.0, 0.5)), rel=0.1)
+
+
+def test_equal_particles_are_all_tracers():
+    p = EDMDParameters(alpha=0.8, alpha0=0.8, particles=600, density=0.02, tracer_fraction=0.01)
+    assert p.equal_tracer and p.n_tracers == 600 and p.gas_particles == 600
+
+
+def test_same_seed_gives_identical_runs():
+    p = EDMDParameters(alpha=0.7, alpha0=0.7, particles=500, density=0.03,
+                       tracer_collisions=20_000, transient=2, max_lag=4, msd_max_collisions=8)
+    a = simulate(p, seed=99)
+    b = simulate(p, seed=99)
+    c = simulate(p, seed=100)
+    ta, tb = a.accumulator.totals(), b.accumulator.totals()
+    for k in ta:
+        np.testing.assert_array_equal(ta[k], tb[k])
+    for k in ("collisions", "events", "physical_time", "compressibility_factor", "a2"):
+        assert a.scalars[k] == b.scalars[k]
+    assert a.scalars["physical_time"] != c.scalars["physical_time"]
+
+
+def test_trajectory_frames_at_physical_time_intervals_match_the_simulation(tmp_path):
+    from edmd.io import read_frames
+
+    p = EDMDParameters(alpha=0.7, alpha0=0.7, particles=600, density=0.02,
+                       tracer_collisions=20_000, transient=2, max_lag=4, msd_max_collisions=8)
+    path = tmp_path / "t.h5md"
+    last = {}
+
+    def keep(chunk, tphys):
+        last["t"] = float(chunk.time[-1])
+
+    res = simulate(p, 3, trajectory=path, frame_interval=200.0, frame_clock="physical",
+                   on_events=keep)
+    tr = read_frames(path)
+    assert res.scalars["rescales"] >= 3 and tr.n_frames >= 5
+    np.testing.assert_allclose(np.diff(tr.physical_time), 200.0, rtol=1e-9)
+    assert np.all(np.diff(tr.time) > 0) and tr.time[-1] <= last["t"]
+    assert np.all((tr.positions >= 0) & (tr.positions < p.box_length))
+    # consecutive frames: unwrapped displacements are consistent with the velocities' scale
+    unwrapped = tr.positions + p.box_length * tr.images
+    assert np.max(np.abs(np.diff(unwrapped, axis=0))) < 10 * p.box_length
+
+
+def test_heap_orders_events_like_a_sort():
+    rng = np.random.default_rng(3)
+    n = 37
+    key = rng.random(n)
+    heap, hkey, hpos = np.zeros(n, np.int64), np.zeros(n), np.zeros(n, np.int64)
+    K.heap_build(heap, hkey, hpos, key)
+    for _ in range(500):
+        i = int(rng.integers(n))
+        key[i] = rng.random() * 2
+        K.heap_update(heap, hkey, hpos, key, i)
+        assert heap[0] == int(np.argmin(key)) and hkey[0] == key.min()
+        assert np.all(hpos[heap] == np.arange(n))
+        np.testing.assert_array_equal(hkey, key[heap])
+
+
+# ------------------------------------------------------------------------- CLI
+def test_cli_json_keys_and_bad_input(capsys):
+    from hcs_tracer.cli import main
+
+    rc = main(["edmd", "--alpha", "0.8", "--particles", "400", "--density", "0.02",
+               "--tracer-collisions", "4000", "--replicas", "2", "--workers", "1",
+               "--transient", "1", "--seed", "5", "--json", "--quiet"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("method", "alpha", "alpha0", "mass_ratio", "size_ratio", "seed", "replicas",
+                "tracer_collisions", "c", "c_se", "ratios", "ratios_se", "msd_per_collision",
+                "msd_per_collision_se", "mean_free_path", "mean_square_free_path", "kappa",
+                "velocity_ratio", "mean_velocity_ratio", "mean_persistence_ratio",
+                "temperature_ratio", "a2", "wall_seconds", "collisions_per_second", "theory",
+                "density", "particles", "box_length", "critical_length", "physical_time",
+                "events_per_second"):
+        assert key in out, key
+    assert out["method"] == "edmd" and out["replicas"] == 2 and len(out["ratios"]) >= 4
+    assert out["tracer_collisions"] >= 4000
+    assert main(["edmd", "--alpha", "1.5", "--quiet"]) == 2
+    assert "--alpha" in capsys.readouterr().err
+    assert main(["edmd", "--alpha", "0.7", "--particles", "30000", "--density", "0.05",
+                 "--quiet"]) == 2
+    assert "--allow-unstable" in capsys.readouterr().err
+    assert main(["edmd", "--alpha", "0.9", "--trajectory", "x.h5md", "--quiet"]) == 2
+
+
+# ------------------------------------------------- slow: complete rows of Table I
+# c_{k+1}/c_k of the paper's DSMC (Table I, m0 = m, sigma0 = sigma, alpha0 = alpha), with the
+# uncertainty in the last digit; "(0)" is read as 0.5e-3.
+TABLE_I = {0.8: ([0.500, 0.506, 0.510, 0.513], [0, 1, 2, 3]),
+           1.0: ([0.413, 0.421, 0.425, 0.428], [0, 1, 2, 5])}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("alpha", [0.8, 1.0])
+def test_dilute_edmd_reproduces_complete_table_i_rows(alpha):
+    from edmd import run_point
+
+    p = EDMDParameters(alpha=alpha, alpha0=alpha, particles=4000, density=0.01,
+                       tracer_collisions=200_000, max_lag=16, msd_max_collisions=32)
+    out = run_point(p, replicas=10, seed=7)
+    ref, digits = TABLE_I[alpha]
+    ref_se = np.maximum(np.array(digits) * 1e-3, 0.5e-3)
+    got, se = np.array(out["ratios"][:4]), np.array(out["ratios_se"][:4])
+    # n sigma^3 = 0.01 is not the Boltzmann limit: allow 4 combined SE (c2/c1 sits ~0.002 high)
+    assert np.all(np.abs(got - ref) < 4 * np.hypot(se, ref_se)), (got, se)
