@@ -6,7 +6,8 @@ whose collisions have exact times and whose positions follow the exact HCS
 free flights.  See :mod:`dsmc.simulation` for the model and the units.
 
 >>> from dsmc import DSMCParameters, simulate
->>> p = DSMCParameters(alpha=0.8, alpha0=0.8, gas_particles=2000, tracers=200, max_lag=8)
+>>> p = DSMCParameters(alpha=0.8, alpha0=0.8, gas_particles=2000, tracers=200, max_lag=8,
+...                    msd_max_collisions=16)
 >>> acc, scalars = simulate(p, seed=1, tracer_collisions=20000)
 """
 
