@@ -6,7 +6,9 @@
 Synthetic events: every row picks a tracer at random (as a simulator's
 collisions do), Gaussian free paths, exponential free times, random velocities.
 One chunk is generated and fed repeatedly (times shifted so that every tracer's
-rows stay in time order), so generation does not enter the timing.
+rows stay in time order), so generation does not enter the timing.  Rates are
+given per wall second and per CPU second of this process (time.process_time):
+the machine is shared, and the CPU-time rate is the steadier figure.
 Appends the figures to benchmarks/results/analysis.json.
 """
 
@@ -64,11 +66,15 @@ def run(n_tracers, max_lag, msd_max, n_events, chunk, seed=1):
         acc.accumulate(e)
     elapsed = time.perf_counter() - t0
     cpu = time.process_time() - c0
-    # where the time goes, on one chunk: the validation pass alone
+    # where the time goes, on one chunk: checking and sorting it by tracer (sort_rows)
     e = shifted[0].as_contiguous()
+    piece = max(acc.SORT_PIECE, acc.SORT_ROWS_PER_TRACER * n_tracers)
+    start, fill, latest, packed = acc._workspace(min(chunk, piece))
+    latest[:] = -np.inf
     t1 = time.perf_counter()
-    _kernels.validate_chunk(e.tracer, e.time, e.position, e.v_pre, e.v_post, n_tracers,
-                            np.full(n_tracers, -np.inf))
+    for a in range(0, chunk, piece):
+        _kernels.sort_rows(e.tracer, e.time, e.position, e.v_pre, e.v_post, a,
+                           min(chunk, a + piece), latest, start, fill, packed)
     t2 = time.perf_counter()
     total = rounds * chunk
     return dict(n_tracers=n_tracers, max_lag=max_lag, msd_max_collisions=msd_max,
@@ -76,8 +82,9 @@ def run(n_tracers, max_lag, msd_max, n_events, chunk, seed=1):
                 seconds=round(elapsed, 4), cpu_seconds=round(cpu, 4),
                 events_per_second=round(total / elapsed),
                 events_per_cpu_second=round(total / cpu),
-                validate_fraction=round((t2 - t1) * rounds / elapsed, 3),
+                sort_fraction=round((t2 - t1) * rounds / elapsed, 3),
                 memory_bytes=acc.memory_bytes,
+                workspace_bytes=int(sum(w.nbytes for w in acc._work)),
                 memory_bytes_per_tracer=round(acc.memory_bytes / n_tracers))
 
 
@@ -103,8 +110,10 @@ def main(argv=None):
         print(f"tracers={r['n_tracers']:>7} K={r['max_lag']:>4} N_max={r['msd_max_collisions']:>4} "
               f"chunk={r['chunk']:>8}: {r['events_per_second'] / 1e6:7.2f} M events/s wall, "
               f"{r['events_per_cpu_second'] / 1e6:7.2f} M events/CPU-s "
-              f"(validation {r['validate_fraction']:.0%}), "
-              f"state {r['memory_bytes'] / 2**20:8.1f} MiB", flush=True)
+              f"(check+sort {r['sort_fraction']:.0%}), "
+              f"state {r['memory_bytes'] / 2**20:8.1f} MiB "
+              f"({r['memory_bytes_per_tracer']} B/tracer), "
+              f"work {r['workspace_bytes'] / 2**20:5.1f} MiB", flush=True)
     record = dict(date=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
                   command=" ".join([Path(sys.executable).name, *sys.argv]),
                   machine=f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus",

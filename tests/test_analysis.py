@@ -159,6 +159,42 @@ def test_chunking_gives_identical_sums(small):
             np.testing.assert_array_equal(value, whole[key], err_msg=key)
 
 
+def test_sorted_pieces_and_interleaving_give_identical_sums(small):
+    # accumulate() folds a chunk in tracer by tracer (stable counting sort of pieces of
+    # it): neither the piece size nor the interleaving of the tracers may change a bit
+    nt, ev = small
+    whole = TracerAccumulator(nt, **OPTS).accumulate(ev).totals()
+    by_tracer = np.argsort(ev.tracer, kind="stable")
+    reverse = np.argsort(-ev.tracer, kind="stable")
+    for order, piece in ((None, 7), (None, 1), (by_tracer, 1 << 18), (reverse, 5)):
+        e = ev if order is None else CollisionEvents(ev.tracer[order], ev.time[order],
+                                                     ev.position[order], ev.v_pre[order],
+                                                     ev.v_post[order])
+        acc = TracerAccumulator(nt, **OPTS)
+        acc.SORT_PIECE, acc.SORT_ROWS_PER_TRACER = piece, 0
+        for key, value in acc.accumulate(e).totals().items():
+            np.testing.assert_array_equal(value, whole[key], err_msg=f"{key}, piece {piece}")
+
+
+def test_bad_row_in_a_later_piece_changes_nothing(small):
+    nt, ev = small
+    acc = TracerAccumulator(nt, **OPTS)
+    acc.SORT_PIECE, acc.SORT_ROWS_PER_TRACER = 16, 0
+    acc.accumulate(split(ev, [100])[0])
+    before = {k: np.copy(v) for k, v in acc.totals().items()}
+    rest = split(ev, [100])[1]
+    bad_position = rest.position.copy()
+    bad_position[-1, 1] = np.nan
+    with pytest.raises(ValueError, match=f"chunk row {len(rest) - 1} .*position is not finite"):
+        acc.accumulate(CollisionEvents(rest.tracer, rest.time, bad_position, rest.v_pre,
+                                       rest.v_post))
+    for key, value in acc.totals().items():
+        np.testing.assert_array_equal(value, before[key], err_msg=key)
+    whole = TracerAccumulator(nt, **OPTS).accumulate(ev).totals()
+    for key, value in acc.accumulate(rest).totals().items():
+        np.testing.assert_array_equal(value, whole[key], err_msg=key)
+
+
 def test_merging_two_halves_equals_the_whole(small):
     nt, ev = small
     whole = TracerAccumulator(nt, **OPTS).accumulate(ev)

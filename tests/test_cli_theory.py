@@ -95,7 +95,7 @@ def test_missing_alpha_is_a_usage_error(capsys):
 
 
 def test_demo_prints_table1(capsys):
-    assert main(["demo"]) == 0
+    assert main(["demo", "--theory-only"]) == 0
     out = capsys.readouterr().out
     for om in TABLE1_OMEGA:
         assert f"{om:.4f}" in out

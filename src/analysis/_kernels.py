@@ -1,14 +1,11 @@
 """Numba kernels of the streaming tracer accumulator (private; see accumulator.py).
 
-State layout (one row per tracer; rows are visited in the random order of the
-events, so each event touches as few cache lines as possible and the lines of
-the next rows are prefetched):
+State layout (one row per tracer):
 
 ``ring[t, C, 3]``
     positions of the last ``C = max(K, N_max) + B`` counted collisions of
     tracer ``t``; collision ``j`` of the tracer (0 = first counted) lives in
-    slot ``j mod C`` (``slot_of[t]`` is the next slot).  Position-major, so an
-    event touches one cache line of the ring.
+    slot ``j mod C`` (``slot_of[t]`` is the next slot).
 ``lag_sums[t, k-1]``
     sum over the tracer's pairs (r_i, r_{i+k-1}), k = 1..K, of r_i . r_{i+k-1}.
 ``window_sums[t, g]``
@@ -16,25 +13,28 @@ the next rows are prefetched):
 ``sums[t, :]``
     the per-tracer scalar sums, columns named below.
 
-Rows are taken in the order given (the validation pass has checked them
-first, so a bad chunk changes nothing).  Per event only the cheap statistics
-are updated (velocities, |r|, tau,
-histograms, MSD(t)); the O(K + G) pair and window sums are computed in
-*super-blocks*: whenever a tracer completes B = SUPERBLOCK counted collisions
-(j = B-1, 2B-1, ...), the pairs and windows that END at those B collisions are
-summed from the ring in one vectorised pass and added to the tracer's sums.
-The super-blocks are fixed by the tracer's collision index, not by chunk
-boundaries, and an unfinished super-block is summed on the fly (without
-touching the state) when totals are read.  Per tracer every operation and its
-order are therefore independent of how the events were chunked or
-interleaved, and totals are reductions over tracers in index order: any
-chunking gives bit-identical results.
+A chunk is folded in tracer by tracer: sort_rows orders (pieces of) it by
+tracer with a stable counting sort, checking every row on the way, and
+process_sorted then takes each tracer's rows in their time order while the
+tracer's counters, sums and ring stay in L1.  Nothing is written to the state
+before the whole chunk has been checked, so a bad chunk changes nothing.  Per
+event only the cheap statistics are updated (velocities, |r|, tau, histograms,
+MSD(t)); the O(K + G) pair and window sums are computed in *super-blocks*:
+whenever a tracer completes B = SUPERBLOCK counted collisions (j = B-1, 2B-1,
+...), the pairs and windows that END at those B collisions are summed from the
+ring in one vectorised pass and added to the tracer's sums.  The super-blocks
+are fixed by the tracer's collision index, not by chunk boundaries, and an
+unfinished super-block is summed on the fly (without touching the state) when
+totals are read.  Per tracer every operation and its order are therefore
+independent of how the events were chunked, interleaved or sorted, and totals
+are reductions over tracers in index order: any chunking gives bit-identical
+results.
 
 Speed notes (measured): no array views, calls with array arguments or
 numba-inlined helpers inside the per-event loop (each costs NRT reference
 counting per event, ~20x the arithmetic); histogram increments rotate over
 HIST_COPIES copies (consecutive events often hit the same bin, and the CPU
-mispredicts such store->load dependences, flushing the overlapped cache misses).
+mispredicts such store->load dependences).
 """
 
 from __future__ import annotations
@@ -42,57 +42,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 from llvmlite import ir
-from numba.core import cgutils, types
+from numba.core import types
 from numba.extending import intrinsic
-
-
-def _prefetch_name():
-    from llvmlite import binding
-    # opaque pointers (LLVM >= 15) name the intrinsic by address space only
-    return "llvm.prefetch.p0" if binding.llvm_version_info[0] >= 15 else "llvm.prefetch.p0i8"
-
-
-_PREFETCH = _prefetch_name()
-
-
-def _prefetch_codegen(context, builder, signature, args):
-    aryty = signature.args[0]
-    ary = context.make_array(aryty)(context, builder, args[0])
-    ptr = cgutils.get_item_pointer(context, builder, aryty, ary, list(args[1:]),
-                                   wraparound=False)
-    i8p = ir.IntType(8).as_pointer()
-    i32 = ir.IntType(32)
-    fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
-    fn = cgutils.get_or_insert_function(builder.module, fnty, _PREFETCH)
-    builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3),
-                      ir.Constant(i32, 1)])
-    return context.get_dummy_value()
-
-
-@intrinsic
-def _prefetch(typingctx, arr, i0, i1):
-    """Hint the cache to fetch arr[i0, i1] for reading (no effect on results)."""
-    return types.void(arr, i0, i1), _prefetch_codegen
-
-
-@intrinsic
-def _prefetch1(typingctx, arr, i0):
-    """Hint the cache to fetch arr[i0] for reading (no effect on results)."""
-    return types.void(arr, i0), _prefetch_codegen
-
-
-@numba.njit(cache=True)
-def _prefetch_rows(tracer, a, b, ring, slot_of, sums, seen, counted, last_time):
-    # a separate loop: a prefetch inside the main loop would hinder LLVM's optimisation of it
-    last = sums.shape[1] - 1
-    for i in range(a, b):
-        t = tracer[i]
-        _prefetch(ring, t, slot_of[t])
-        _prefetch(sums, t, 0)
-        _prefetch(sums, t, last)
-        _prefetch1(seen, t)
-        _prefetch1(counted, t)
-        _prefetch1(last_time, t)
 
 
 @intrinsic
@@ -220,7 +171,7 @@ def _bin_index(edges, layout, table_bin, table_split, x):
     """Histogram slot: 0 below edges[0], i+1 for edges[i] <= x < edges[i+1], nb+1 at/above the top.
 
     The same answer as numpy.searchsorted(edges, x, side="right"), see bins_layout.
-    The hot loop (process_events) spells the same lookup out inline: a call or a
+    The hot loop (process_sorted) spells the same lookup out inline: a call or a
     numba-inlined function there costs ~20x more (array reference counting per call).
     """
     ne = edges.shape[0]
@@ -255,7 +206,7 @@ def _bin_index(edges, layout, table_bin, table_split, x):
 
 @numba.njit(cache=True)
 def bin_indices(edges, layout, table_bin, table_split, x):
-    """The histogram slots of an array of values: the lookup of process_events, spelled
+    """The histogram slots of an array of values: the lookup of process_sorted, spelled
     out the same way (tests compare it with numpy.searchsorted)."""
     out = np.empty(x.shape[0], np.int64)
     ne = edges.shape[0]
@@ -264,7 +215,7 @@ def bin_indices(edges, layout, table_bin, table_split, x):
     k0 = np.int64(layout[4])
     for k in range(x.shape[0]):
         xv = x[k]
-        # ---- the lookup, as in process_events ----
+        # ---- the lookup, as in process_sorted ----
         if xv < edges[0]:
             b = 0
         elif xv >= edges[ne - 1]:
@@ -282,7 +233,6 @@ def bin_indices(edges, layout, table_bin, table_split, x):
 
 SUPERBLOCK = 128
 HIST_COPIES = 8
-PREFETCH_GROUP = 16
 
 
 @numba.njit(cache=True, fastmath={"reassoc", "contract"})
@@ -392,157 +342,6 @@ def superblock_sums(ring, t, s0, nb, K, msd_grid, lag_out, win_out, scratch):
 
 
 @numba.njit(cache=True)
-def process_events(tracer, time, position, v_pre, v_post, discard,
-                   seen, counted, slot_of, last_time, origin_time, origin_pos,
-                   ring, lag_sums, msd_grid, window_sums, sums,
-                   path_edges, path_layout, path_tbin, path_tsplit, path_hist,
-                   time_edges, time_layout, time_tbin, time_tsplit, time_hist,
-                   time_grid, next_time, time_r2, time_n):
-    """Fold validated rows, in the order given, into the per-tracer state.
-
-    Per event: the small per-tracer state (counters, sums: ~150 B a tracer, cache
-    resident) and one ring slot; the O(K + G) work is done once per super-block.
-    """
-    C = ring.shape[1]
-    K = lag_sums.shape[1]
-    B = SUPERBLOCK
-    scratch = np.empty((7, max(C, K)))
-    GT = time_grid.shape[0]
-    n = tracer.shape[0]
-    # Consecutive events often fall in the same bin; with one histogram the CPU would
-    # mispredict the store->load dependence of the increments (a pipeline flush that
-    # also discards the overlapped cache misses).  Rotating over HIST_COPIES copies
-    # keeps dependent increments HIST_COPIES events apart; counts are summed at the end.
-    ph = np.zeros((HIST_COPIES, path_hist.shape[0]), np.int64)
-    th = np.zeros((HIST_COPIES, time_hist.shape[0]), np.int64)
-    path_ne = path_edges.shape[0]
-    path_table = path_layout[0] == BINS_TABLE
-    path_shift = np.int64(path_layout[3])
-    path_k0 = np.int64(path_layout[4])
-    time_ne = time_edges.shape[0]
-    time_table = time_layout[0] == BINS_TABLE
-    time_shift = np.int64(time_layout[3])
-    time_k0 = np.int64(time_layout[4])
-    for i in range(n):
-        # rows hit random tracers: ask for their ring lines 16-32 rows ahead
-        if i % PREFETCH_GROUP == 0 and i + 2 * PREFETCH_GROUP <= n:
-            _prefetch_rows(tracer, i + PREFETCH_GROUP, i + 2 * PREFETCH_GROUP, ring, slot_of, sums,
-                           seen, counted, last_time)
-        t = tracer[i]
-        ti = time[i]
-        if seen[t] < discard:
-            seen[t] += 1
-            last_time[t] = ti
-            continue
-        seen[t] += 1
-        # velocity statistics: every counted collision
-        ax = v_pre[i, 0]
-        ay = v_pre[i, 1]
-        az = v_pre[i, 2]
-        bx = v_post[i, 0]
-        by = v_post[i, 1]
-        bz = v_post[i, 2]
-        v1sq = ax * ax + ay * ay + az * az
-        v2sq = bx * bx + by * by + bz * bz
-        v1 = np.sqrt(v1sq)
-        v2 = np.sqrt(v2sq)
-        cos12 = (ax * bx + ay * by + az * bz) / (v1 * v2)
-        sums[t, S_COS] += cos12
-        sums[t, S_OMEGA] += (v2 / v1) * cos12
-        sums[t, S_V1_OVER_V2] += v1 / v2
-        sums[t, S_V1] += v1
-        sums[t, S_V2] += v2
-        sums[t, S_V1SQ] += v1sq
-        sums[t, S_V2SQ] += v2sq
-
-        j = counted[t]
-        slot = slot_of[t]
-        px = position[i, 0]
-        py = position[i, 1]
-        pz = position[i, 2]
-        if j == 0:
-            origin_time[t] = ti
-            origin_pos[t, 0] = px
-            origin_pos[t, 1] = py
-            origin_pos[t, 2] = pz
-        else:
-            ps = slot - 1 if slot > 0 else C - 1
-            qx = ring[t, ps, 0]
-            qy = ring[t, ps, 1]
-            qz = ring[t, ps, 2]
-            rx = px - qx
-            ry = py - qy
-            rz = pz - qz
-            r2 = rx * rx + ry * ry + rz * rz
-            rr = np.sqrt(r2)
-            t_prev = last_time[t]
-            tau = ti - t_prev
-            sums[t, S_PATH] += rr
-            sums[t, S_PATH4] += r2 * r2
-            sums[t, S_FREE_TIME] += tau
-            sums[t, S_FREE_TIME2] += tau * tau
-            hc = i & (HIST_COPIES - 1)
-            # the lookup of bin_indices, spelled out for both histograms (no calls,
-            # no array variables reassigned: either costs reference counting per event)
-            if rr < path_edges[0]:
-                bp = 0
-            elif rr >= path_edges[path_ne - 1]:
-                bp = path_ne
-            elif path_table and rr < path_edges[1]:
-                bp = 1
-            elif path_table:
-                cell = (_float_bits(rr) >> path_shift) - path_k0
-                bp = path_tbin[cell] + np.int64(rr >= path_tsplit[cell])
-            else:
-                bp = _bin_index(path_edges, path_layout, path_tbin, path_tsplit, rr)
-            ph[hc, bp] += 1
-            if tau < time_edges[0]:
-                bt = 0
-            elif tau >= time_edges[time_ne - 1]:
-                bt = time_ne
-            elif time_table and tau < time_edges[1]:
-                bt = 1
-            elif time_table:
-                cell = (_float_bits(tau) >> time_shift) - time_k0
-                bt = time_tbin[cell] + np.int64(tau >= time_tsplit[cell])
-            else:
-                bt = _bin_index(time_edges, time_layout, time_tbin, time_tsplit, tau)
-            th[hc, bt] += 1
-            # MSD against time since the first counted collision: linear
-            # interpolation between consecutive collision positions (exact for
-            # straight free flights at constant velocity in this clock)
-            if GT > 0:
-                g = next_time[t]
-                t0 = origin_time[t]
-                rel = ti - t0
-                while g < GT and time_grid[g] <= rel:
-                    f = (time_grid[g] - (t_prev - t0)) / tau
-                    ex = qx + f * rx - origin_pos[t, 0]
-                    ey = qy + f * ry - origin_pos[t, 1]
-                    ez = qz + f * rz - origin_pos[t, 2]
-                    time_r2[t, g] = ex * ex + ey * ey + ez * ez
-                    time_n[t, g] = j if time_grid[g] == rel else j - 1
-                    g += 1
-                next_time[t] = g
-        ring[t, slot, 0] = px
-        ring[t, slot, 1] = py
-        ring[t, slot, 2] = pz
-        last_time[t] = ti
-        j += 1
-        counted[t] = j
-        slot += 1
-        slot_of[t] = slot if slot < C else 0
-        if j % B == 0:
-            superblock_sums(ring, t, j - B, B, K, msd_grid, lag_sums[t], window_sums[t],
-                            scratch)
-    for c in range(HIST_COPIES):
-        for b in range(path_hist.shape[0]):
-            path_hist[b] += ph[c, b]
-        for b in range(time_hist.shape[0]):
-            time_hist[b] += th[c, b]
-
-
-@numba.njit(cache=True)
 def reduce_pair_sums(selection, counted, ring, lag_sums, msd_grid, window_sums):
     """Totals over the selected tracers (in order) of the lag and window sums,
 
@@ -572,3 +371,247 @@ def reduce_pair_sums(selection, counted, ring, lag_sums, msd_grid, window_sums):
         for g in range(G):
             win_tot[g] += win_t[g]
     return lag_tot, win_tot
+
+
+
+
+# Columns of the packed, tracer-sorted rows of a chunk (sort_rows -> process_sorted).
+W_TIME = 0
+W_POS = 1         # 1, 2, 3: position
+W_COS = 4         # per-event velocity statistics, in the order of the S_* sums
+W_OMEGA = 5
+W_V1_OVER_V2 = 6
+W_V1 = 7
+W_V2 = 8
+W_V1SQ = 9
+W_V2SQ = 10
+W_COLUMNS = 11
+
+
+@numba.njit(cache=True)
+def sort_rows(tracer, time, position, v_pre, v_post, a, b, latest, start, fill, packed):
+    """Stable counting sort of the rows a..b-1 of a chunk by tracer, checking them on the way.
+
+    Rows of tracer t go to packed[start[t]:start[t+1]] in chunk order (stable, so
+    each tracer's time order is kept), with the per-event velocity statistics
+    already computed.  Returns False at the first row that validate_chunk would
+    refuse (the caller asks it which row and why).  Writes the work arrays only:
+    latest (n_tracers,: the last time of every tracer so far, updated), start
+    (n_tracers+1,), fill (n_tracers,), packed (>= b - a, W_COLUMNS).
+    """
+    n_tracers = fill.shape[0]
+    for t in range(n_tracers + 1):
+        start[t] = 0
+    for i in range(a, b):
+        t = tracer[i]
+        if t < 0 or t >= n_tracers:
+            return False
+        start[t + 1] += 1
+    for t in range(n_tracers):
+        start[t + 1] += start[t]
+        fill[t] = start[t]
+    for i in range(a, b):
+        t = tracer[i]
+        ti = time[i]
+        px = position[i, 0]
+        py = position[i, 1]
+        pz = position[i, 2]
+        ax = v_pre[i, 0]
+        ay = v_pre[i, 1]
+        az = v_pre[i, 2]
+        bx = v_post[i, 0]
+        by = v_post[i, 1]
+        bz = v_post[i, 2]
+        # x - x is 0 for a finite x and NaN otherwise: one test for all ten numbers
+        nonfinite = ((ti - ti) + (px - px) + (py - py) + (pz - pz) + (ax - ax) + (ay - ay)
+                     + (az - az) + (bx - bx) + (by - by) + (bz - bz))
+        v1sq = ax * ax + ay * ay + az * az
+        v2sq = bx * bx + by * by + bz * bz
+        if nonfinite != 0.0 or v1sq == 0.0 or v2sq == 0.0 or ti < latest[t]:
+            return False
+        latest[t] = ti
+        v1 = np.sqrt(v1sq)
+        v2 = np.sqrt(v2sq)
+        cos12 = (ax * bx + ay * by + az * bz) / (v1 * v2)
+        d = fill[t]
+        fill[t] = d + 1
+        packed[d, W_TIME] = ti
+        packed[d, W_POS] = px
+        packed[d, W_POS + 1] = py
+        packed[d, W_POS + 2] = pz
+        packed[d, W_COS] = cos12
+        packed[d, W_OMEGA] = (v2 / v1) * cos12
+        packed[d, W_V1_OVER_V2] = v1 / v2
+        packed[d, W_V1] = v1
+        packed[d, W_V2] = v2
+        packed[d, W_V1SQ] = v1sq
+        packed[d, W_V2SQ] = v2sq
+    return True
+
+
+@numba.njit(cache=True)
+def process_sorted(start, packed, discard,
+                   seen, counted, slot_of, last_time, origin_time, origin_pos,
+                   ring, lag_sums, msd_grid, window_sums, sums,
+                   path_edges, path_layout, path_tbin, path_tsplit, path_hist,
+                   time_edges, time_layout, time_tbin, time_tsplit, time_hist,
+                   time_grid, next_time, time_r2, time_n):
+    """Fold the rows sorted by sort_rows into the per-tracer state, tracer by tracer.
+
+    Per tracer the same operations in the same order as row by row (its rows
+    keep their time order), so the sums are bit-identical for any chunking; but
+    the tracer's state and ring stay in L1 while its rows are folded in.
+    """
+    C = ring.shape[1]
+    K = lag_sums.shape[1]
+    B = SUPERBLOCK
+    scratch = np.empty((7, max(C, K)))
+    GT = time_grid.shape[0]
+    n_tracers = seen.shape[0]
+    ph = np.zeros((HIST_COPIES, path_hist.shape[0]), np.int64)
+    th = np.zeros((HIST_COPIES, time_hist.shape[0]), np.int64)
+    path_ne = path_edges.shape[0]
+    path_table = path_layout[0] == BINS_TABLE
+    path_shift = np.int64(path_layout[3])
+    path_k0 = np.int64(path_layout[4])
+    time_ne = time_edges.shape[0]
+    time_table = time_layout[0] == BINS_TABLE
+    time_shift = np.int64(time_layout[3])
+    time_k0 = np.int64(time_layout[4])
+    hc = 0
+    for t in range(n_tracers):
+        k = start[t]
+        kend = start[t + 1]
+        if k == kend:
+            continue
+        sn = seen[t]
+        lt = last_time[t]
+        while k < kend and sn < discard:
+            sn += 1
+            lt = packed[k, W_TIME]
+            k += 1
+        if k < kend:
+            j = counted[t]
+            slot = slot_of[t]
+            s_path = sums[t, S_PATH]
+            s_tau = sums[t, S_FREE_TIME]
+            s_tau2 = sums[t, S_FREE_TIME2]
+            s_cos = sums[t, S_COS]
+            s_omega = sums[t, S_OMEGA]
+            s_v12 = sums[t, S_V1_OVER_V2]
+            s_v1 = sums[t, S_V1]
+            s_v2 = sums[t, S_V2]
+            s_v1sq = sums[t, S_V1SQ]
+            s_v2sq = sums[t, S_V2SQ]
+            s_path4 = sums[t, S_PATH4]
+            if j > 0:
+                ps = slot - 1 if slot > 0 else C - 1
+                qx = ring[t, ps, 0]
+                qy = ring[t, ps, 1]
+                qz = ring[t, ps, 2]
+            else:
+                qx = 0.0
+                qy = 0.0
+                qz = 0.0
+            sn += kend - k
+            while k < kend:
+                ti = packed[k, W_TIME]
+                px = packed[k, W_POS]
+                py = packed[k, W_POS + 1]
+                pz = packed[k, W_POS + 2]
+                s_cos += packed[k, W_COS]
+                s_omega += packed[k, W_OMEGA]
+                s_v12 += packed[k, W_V1_OVER_V2]
+                s_v1 += packed[k, W_V1]
+                s_v2 += packed[k, W_V2]
+                s_v1sq += packed[k, W_V1SQ]
+                s_v2sq += packed[k, W_V2SQ]
+                if j == 0:
+                    origin_time[t] = ti
+                    origin_pos[t, 0] = px
+                    origin_pos[t, 1] = py
+                    origin_pos[t, 2] = pz
+                else:
+                    rx = px - qx
+                    ry = py - qy
+                    rz = pz - qz
+                    r2 = rx * rx + ry * ry + rz * rz
+                    rr = np.sqrt(r2)
+                    tau = ti - lt
+                    s_path += rr
+                    s_path4 += r2 * r2
+                    s_tau += tau
+                    s_tau2 += tau * tau
+                    if rr < path_edges[0]:
+                        bp = 0
+                    elif rr >= path_edges[path_ne - 1]:
+                        bp = path_ne
+                    elif path_table and rr < path_edges[1]:
+                        bp = 1
+                    elif path_table:
+                        cell = (_float_bits(rr) >> path_shift) - path_k0
+                        bp = path_tbin[cell] + np.int64(rr >= path_tsplit[cell])
+                    else:
+                        bp = _bin_index(path_edges, path_layout, path_tbin, path_tsplit, rr)
+                    ph[hc, bp] += 1
+                    if tau < time_edges[0]:
+                        bt = 0
+                    elif tau >= time_edges[time_ne - 1]:
+                        bt = time_ne
+                    elif time_table and tau < time_edges[1]:
+                        bt = 1
+                    elif time_table:
+                        cell = (_float_bits(tau) >> time_shift) - time_k0
+                        bt = time_tbin[cell] + np.int64(tau >= time_tsplit[cell])
+                    else:
+                        bt = _bin_index(time_edges, time_layout, time_tbin, time_tsplit, tau)
+                    th[hc, bt] += 1
+                    hc = (hc + 1) & (HIST_COPIES - 1)
+                    if GT > 0:
+                        g = next_time[t]
+                        t0 = origin_time[t]
+                        rel = ti - t0
+                        while g < GT and time_grid[g] <= rel:
+                            f = (time_grid[g] - (lt - t0)) / tau
+                            ex = qx + f * rx - origin_pos[t, 0]
+                            ey = qy + f * ry - origin_pos[t, 1]
+                            ez = qz + f * rz - origin_pos[t, 2]
+                            time_r2[t, g] = ex * ex + ey * ey + ez * ez
+                            time_n[t, g] = j if time_grid[g] == rel else j - 1
+                            g += 1
+                        next_time[t] = g
+                ring[t, slot, 0] = px
+                ring[t, slot, 1] = py
+                ring[t, slot, 2] = pz
+                qx = px
+                qy = py
+                qz = pz
+                lt = ti
+                j += 1
+                slot += 1
+                if slot == C:
+                    slot = 0
+                if j % B == 0:
+                    superblock_sums(ring, t, j - B, B, K, msd_grid, lag_sums[t],
+                                    window_sums[t], scratch)
+                k += 1
+            counted[t] = j
+            slot_of[t] = slot
+            sums[t, S_PATH] = s_path
+            sums[t, S_FREE_TIME] = s_tau
+            sums[t, S_FREE_TIME2] = s_tau2
+            sums[t, S_COS] = s_cos
+            sums[t, S_OMEGA] = s_omega
+            sums[t, S_V1_OVER_V2] = s_v12
+            sums[t, S_V1] = s_v1
+            sums[t, S_V2] = s_v2
+            sums[t, S_V1SQ] = s_v1sq
+            sums[t, S_V2SQ] = s_v2sq
+            sums[t, S_PATH4] = s_path4
+        seen[t] = sn
+        last_time[t] = lt
+    for c in range(HIST_COPIES):
+        for b in range(path_hist.shape[0]):
+            path_hist[b] += ph[c, b]
+        for b in range(time_hist.shape[0]):
+            time_hist[b] += th[c, b]

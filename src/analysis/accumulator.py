@@ -110,6 +110,9 @@ class TracerAccumulator:
     gives all of them JSON-ready.
     """
 
+    SORT_PIECE = 1 << 18
+    SORT_ROWS_PER_TRACER = 16
+
     def __init__(self, n_tracers: int, max_lag: int = 192, msd_max_collisions: int = 256, *,
                  msd_grid=None, discard: int = 0, msd_times=None,
                  free_path_bins=None, free_time_bins=None):
@@ -209,20 +212,46 @@ class TracerAccumulator:
         if n == 0:
             return self
         nt = self._opts["n_tracers"]
-        code, row = K.validate_chunk(ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post,
-                                     nt, self._last_time)
-        if code != K.OK:
-            raise ValueError(self._describe_error(code, int(row), ev))
+        # Rows are folded in tracer by tracer (sorted pieces of the chunk: a tracer's
+        # ring and sums stay in L1 for all its rows of the piece).  The whole chunk is
+        # checked before the first piece changes any state.
+        piece = max(self.SORT_PIECE, self.SORT_ROWS_PER_TRACER * nt)
+        start, fill, latest, packed = self._workspace(min(n, piece))
+        if n > piece:
+            self._validate(ev)
+        latest[:] = self._last_time
         g = self._grids
-        K.process_events(ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post,
-                         self._opts["discard"], self._seen, self._counted, self._slot,
-                         self._last_time, self._origin_time, self._origin_pos, self._ring,
-                         self._lag_sums, g["msd_grid"], self._window_sums, self._sums,
-                         g["path_edges"], *self._layouts[0], self._path_hist,
-                         g["time_edges"], *self._layouts[1], self._time_hist,
-                         g["time_grid"], self._next_time, self._time_r2, self._time_n)
+        for a in range(0, n, piece):
+            b = min(n, a + piece)
+            if not K.sort_rows(ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post, a, b,
+                               latest, start, fill, packed):
+                self._validate(ev)
+                raise AssertionError("sort_rows refused a chunk that validate_chunk accepts")
+            K.process_sorted(start, packed, self._opts["discard"], self._seen, self._counted,
+                             self._slot, self._last_time, self._origin_time, self._origin_pos,
+                             self._ring, self._lag_sums, g["msd_grid"], self._window_sums,
+                             self._sums, g["path_edges"], *self._layouts[0], self._path_hist,
+                             g["time_edges"], *self._layouts[1], self._time_hist,
+                             g["time_grid"], self._next_time, self._time_r2, self._time_n)
         self._cache = None
         return self
+
+    def _validate(self, ev):
+        code, row = K.validate_chunk(ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post,
+                                     self._opts["n_tracers"], self._last_time)
+        if code != K.OK:
+            raise ValueError(self._describe_error(code, int(row), ev))
+
+    def _workspace(self, n):
+        """Work arrays of sort_rows, kept between calls (O(chunk), not per-tracer state:
+        not counted in memory_bytes, dropped by finish() and pickling)."""
+        work = getattr(self, "_work", None)
+        if work is None or work[3].shape[0] < n:
+            nt = self._opts["n_tracers"]
+            work = (np.empty(nt + 1, np.int64), np.empty(nt, np.int64), np.empty(nt),
+                    np.empty((n, K.W_COLUMNS)))
+            self._work = work
+        return work
 
     def compute(self, events):
         """reset() then accumulate(events); ``events`` may be one chunk or an iterable of chunks."""
@@ -277,6 +306,7 @@ class TracerAccumulator:
         if self._live:
             self._base = self.totals()
             self._live = False
+            self._work = None
             for name in list(vars(self)):
                 if isinstance(getattr(self, name), np.ndarray):
                     setattr(self, name, None)

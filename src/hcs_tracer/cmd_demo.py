@@ -1,4 +1,9 @@
-"""``hcs-tracer demo``: the theory for the 24 rows of the paper's Table I, next to the paper's Omega."""
+"""``hcs-tracer demo``: the theory for the 24 rows of the paper's Table I, then a short DSMC check.
+
+The DSMC part measures one of the four rows the paper prints in full
+(alpha = alpha0 = 0.8, m0/m = sigma0/sigma = 1) in a few seconds and puts the
+measured c_{k+1}/c_k next to the paper's values and Omega.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,12 @@ import numpy as np
 import theory
 from theory.table1 import TABLE1_COMPLETE_ROWS, TABLE1_OMEGA, TABLE1_PARAMETERS
 
-HELP = "theory table for the 24 rows of the paper's Table I (make demo)"
+HELP = "theory for the 24 rows of the paper's Table I and a short DSMC check of one row (make demo)"
+
+# The row simulated by the demo and its budget: ~5 s on 2 cores, SE(c2/c1) ~ 1e-3.
+DEMO_ROW = dict(alpha=0.8, alpha0=0.8, mass_ratio=1.0, size_ratio=1.0)
+DEMO_TRACER_COLLISIONS = 4_000_000
+DEMO_REPLICAS = 10
 
 COLUMNS = (
     ("alpha", "alpha", "g"), ("alpha0", "alpha0", "g"), ("m0/m", "mass_ratio", "g"),
@@ -26,6 +36,8 @@ def add_parser(subparsers):
     p.add_argument("--kappa", default=1.0, type=float, metavar="K",
                    help="<r^2>/(2 l0^2) for the random-walk l_e/l0 column (default 1)")
     p.add_argument("--json", action="store_true", help="machine-readable output (a JSON list)")
+    p.add_argument("--theory-only", action="store_true", help="skip the short DSMC run")
+    p.add_argument("--seed", type=int, default=1, help="seed of the DSMC run (default 1)")
     p.set_defaults(run=run)
     return p
 
@@ -60,4 +72,30 @@ def run(args) -> int:
         print(f"  alpha = {row['alpha']:.1f}:  {ratios}   Omega = {om:.4f}")
     print("The DSMC columns of the other 20 rows are held out of the reference on purpose "
           "(measure them with hcs-tracer dsmc).")
+    if not args.theory_only:
+        _dsmc_check(args.seed)
     return 0
+
+
+def _dsmc_check(seed: int) -> None:
+    """Measure the alpha = 0.8 row with DSMC and compare with the paper and Omega."""
+    from dsmc.replicas import run_point
+
+    row = next(r for r in TABLE1_COMPLETE_ROWS
+               if all(r[k] == v for k, v in DEMO_ROW.items()))
+    print(f"\nDSMC of the row alpha = alpha0 = {DEMO_ROW['alpha']}, m0/m = sigma0/sigma = 1: "
+          f"{DEMO_TRACER_COLLISIONS:.0e} tracer collisions, {DEMO_REPLICAS} replicas "
+          f"(hcs-tracer dsmc --alpha {DEMO_ROW['alpha']} --tracer-collisions "
+          f"{DEMO_TRACER_COLLISIONS:.0e} --replicas {DEMO_REPLICAS} --seed {seed})", flush=True)
+    out = run_point(**DEMO_ROW, tracer_collisions=DEMO_TRACER_COLLISIONS, replicas=DEMO_REPLICAS,
+                    seed=seed, quiet=False)
+    omega = out["theory"]["perseverance"]
+    print(f"  {'':10s} {'DSMC (this run)':>17s} {'paper':>10s} {'Omega':>8s}")
+    for k in range(4):
+        paper = f"{row['ratios'][k]:.3f}({round(row['ratios_se'][k] * 1000):d})"
+        print(f"  c{k + 2}/c{k + 1}      {out['ratios'][k]:9.4f} ± {out['ratios_se'][k]:.4f} "
+              f"{paper:>10s} {omega:8.4f}")
+    print(f"  MSD/N<r2>  {out['msd_per_collision']:9.4f} ± {out['msd_per_collision_se']:.4f} "
+          f"{'':>10s} {out['theory']['msd_per_collision']:8.4f}  (= 1/(1-Omega))")
+    print(f"  wall time {out['wall_seconds']:.1f} s, {out['collisions_per_second'] / 1e6:.2f} M "
+          "collisions/s per core (gas + tracer)")
