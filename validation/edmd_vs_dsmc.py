@@ -304,7 +304,7 @@ def warm_up():
                                       max_lag=2, msd_max_collisions=2), 1, 100)
     for m in (1.0, 2.0):
         edmd.simulate(edmd.EDMDParameters(alpha=0.8, alpha0=0.8, mass_ratio=m, particles=200,
-                                          density=0.05, tracer_fraction=0.1, tracer_collisions=60,
+                                          density=0.05, tracer_fraction=0.1, tracer_collisions=400,
                                           transient=1.0, max_lag=2, msd_max_collisions=2), 1)
     status(f"kernels ready ({time.perf_counter() - t0:.1f} s)")
 
@@ -501,7 +501,7 @@ def figure(rows, per_density, path, args):
     for i, case in enumerate(cases):
         row = next(r for r in rows if r["case"] == case and r["quantity"] == "c2/c1")
         pts = [p for p in per_density if p["case"] == case and p["quantity"] == "c2/c1"]
-        off = (i - len(cases) / 2) * dens.max() * 0.006
+        off = (i - len(cases) / 2) * dens.max() * 0.012
         line = ax.errorbar([p["density"] + off for p in pts],
                            [p["edmd"] - row["dsmc"] for p in pts],
                            [math.hypot(p["edmd_se"], row["dsmc_se"]) for p in pts], fmt="s",
@@ -515,7 +515,7 @@ def figure(rows, per_density, path, args):
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_xlabel(r"$n\sigma^3$")
     ax.set_ylabel(r"$c_2/c_1$: EDMD $-$ DSMC")
-    ax.set_xlim(left=-0.05 * dens.max())
+    ax.set_xlim(-0.05 * dens.max(), 1.15 * dens.max())
     ax.legend(fontsize=5)
     for a in axes[panels:]:
         a.set_visible(False)
