@@ -5,7 +5,8 @@
 
 Each measurement: one replica in this process (one core), initial transient of
 1 collision per particle (not timed; includes Numba compilation on a cold
-cache), then ``--collisions`` collisions timed with perf_counter.  Prints a
+cache), then ``--collisions`` collisions timed with perf_counter (wall) and
+process_time (CPU; what to compare on a shared machine).  Prints a
 table and appends one JSON record to benchmarks/results/edmd.json with the
 date, command, machine and load average (the machine may be shared: say so).
 """
@@ -35,13 +36,16 @@ def measure(n, particles, alpha, collisions, cell_size=None, seed=1):
     st = sim.state
     c0, e0 = sim.collisions, sim.events
     x0 = int(st.counters[K.C_CROSS])
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     sim.advance(collisions=c0 + collisions)
     dt = time.perf_counter() - t0
+    cpu = time.process_time() - cpu0
     dc, de = sim.collisions - c0, sim.events - e0
     return {"density": n, "particles": particles, "alpha": alpha, "cell_size": st.w,
             "cells_per_side": st.m, "occupancy": particles / st.m ** 3,
             "collisions": dc, "seconds": dt, "collisions_per_second": dc / dt,
+            # CPU time of this process: less sensitive to the other jobs on a shared machine
+            "cpu_seconds": cpu, "collisions_per_cpu_second": dc / cpu,
             "events_per_second": de / dt, "events_per_collision": de / dc,
             "crossings_per_collision": (int(st.counters[K.C_CROSS]) - x0) / dc,
             "state_bytes": int(sum(getattr(st, f).nbytes for f in vars(st)
@@ -66,7 +70,7 @@ def main(argv=None):
     rows = []
     print(f"EDMD benchmark: N={a.particles} alpha={a.alpha}, load average {load0}")
     print(f"{'n':>6} {'cell':>6} {'occ':>6} {'coll/s':>10} {'events/s':>10} {'ev/coll':>8} "
-          f"{'cross/coll':>10}")
+          f"{'cross/coll':>10} {'coll/cpu-s':>10}")
     for n in a.densities:
         scan = []
         for occ in a.occupancies:
@@ -79,7 +83,8 @@ def main(argv=None):
         for x in scan + [r]:
             print(f"{x['density']:>6g} {x['cell_size']:>6.2f} {x['occupancy']:>6.2f} "
                   f"{x['collisions_per_second']:>10.0f} {x['events_per_second']:>10.0f} "
-                  f"{x['events_per_collision']:>8.1f} {x['crossings_per_collision']:>10.1f}"
+                  f"{x['events_per_collision']:>8.1f} {x['crossings_per_collision']:>10.1f} "
+                  f"{x['collisions_per_cpu_second']:>10.0f}"
                   f"{'   <- default rule' if x['kind'] == 'default' else ''}")
         rows += scan + [r]
     load1 = os.getloadavg()

@@ -188,6 +188,10 @@ def test_tracer_events_follow_the_contract_and_the_tracer_limit_setup():
     tphys = np.concatenate([r[2] for r in rows])
     assert tracer.size == 3000 == res.accumulator.n_collisions
     assert tracer.min() >= 0 and tracer.max() < p.n_tracers == 50
+    # selected by count: every tracer exactly Q = 3000 // 50 rows, the run went on for the slowest
+    assert res.scalars["collisions_per_tracer"] == 60
+    assert np.all(np.bincount(tracer, minlength=50) == 60)
+    assert res.scalars["tracer_collisions_run"] > 3000
     assert np.all(np.diff(time) >= 0) and np.all(np.diff(tphys) >= 0)
     assert res.scalars["temperature_ratio"] == pytest.approx(
         float(theory.temperature_ratio(0.8, 0.7, 2.0, 0.5)), rel=0.1)
@@ -297,3 +301,68 @@ def test_dilute_edmd_reproduces_complete_table_i_rows(alpha):
     got, se = np.array(out["ratios"][:4]), np.array(out["ratios_se"][:4])
     # n sigma^3 = 0.01 is not the Boltzmann limit: allow 4 combined SE (c2/c1 sits ~0.002 high)
     assert np.all(np.abs(got - ref) < 4 * np.hypot(se, ref_se)), (got, se)
+
+
+# ------------------------------------------------------- unbiased stopping (by count)
+def _flights(rows, n_tracers):
+    """Per tracer: free times and free paths of the counted flights (between its counted collisions)."""
+    tr = np.concatenate([r[0] for r in rows])
+    t = np.concatenate([r[1] for r in rows])
+    vp = np.concatenate([r[2] for r in rows])
+    o = np.lexsort((t, tr))
+    tr, t, vp = tr[o], t[o], vp[o]
+    same = tr[1:] == tr[:-1]
+    tau = np.diff(t)
+    r = np.linalg.norm(vp[:-1], axis=1) * tau
+    return tr[1:][same], tau[same], r[same]
+
+
+def test_counted_flights_satisfy_the_renewal_identities():
+    # Elastic equilibrium gas: the mean free time of a tracer's flights is exactly 1/nu (nu its
+    # collision frequency), and the mean free path is <|v|>/nu, <|v|> = sqrt(8T/(pi m)).
+    # Stopping all tracers at a common time cuts each one's running flight (long ones more
+    # likely) and biases both by -1/Q: -5 % here, ~6 SE (the old behaviour gave tau nu = 0.946).
+    N, Q = 2000, 20
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, particles=N, density=0.01, tracer_collisions=N * Q,
+                       transient=3.0, max_lag=2, msd_max_collisions=2)
+    rows = []
+    res = simulate(p, seed=3, on_events=lambda ev, tp: rows.append(
+        (ev.tracer.copy(), ev.time.copy(), ev.v_post.copy())))
+    who, tau, r = _flights(rows, N)
+    s = res.scalars
+    assert res.accumulator.n_collisions == N * Q == s["collisions_per_tracer"] * N
+    assert np.all(np.bincount(who, minlength=N) == Q - 1)
+    nu = s["tracer_collision_frequency"]
+    temperature = float(np.mean(res.series["temperature"][res.series["production_start"]:]))
+    mean_speed = math.sqrt(8.0 * temperature / math.pi)
+    # SE: tracers as independent units (each has Q - 1 flights); nu from ~Poisson collision counts
+    se_nu = 1.0 / math.sqrt(s["collisions"])
+    for x, ref in ((tau, 1.0 / nu), (r, mean_speed / nu)):
+        per_tracer = np.bincount(who, x, N) / (Q - 1)
+        se = math.hypot(per_tracer.std() / math.sqrt(N) / per_tracer.mean(), se_nu)
+        assert abs(x.mean() / ref - 1.0) < 3 * se, (x.mean() / ref, se)
+    # the price of selecting by count: the slowest tracer's Poisson tail, ~ 4 sqrt(Q) / Q
+    assert 0 < s["stopping_overhead"] < 8.0 / math.sqrt(Q)
+
+
+# ------------------------------------------------- slow: the tracer limit, fraction independence
+@pytest.mark.slow
+def test_results_do_not_depend_on_a_small_tracer_fraction():
+    # Tracers do not interact with each other (tracer limit): their fraction enters only through
+    # their effect on the gas, which must be invisible at small fractions.  m0/m = 2,
+    # alpha = alpha0 = 0.8, n sigma^3 = 0.01, N = 1000, 4 replicas of Q = 500 counted collisions
+    # per tracer.  (At x = 0.2 it is not: the tracers' inelastic collisions add to the gas cooling
+    # and T0/T rises by 3 %, c2/c1 by 0.016 -- docs/readme/edmd.md.)
+    from edmd import run_point
+
+    keys = ("ratios", "msd_per_collision", "temperature_ratio")
+    got = {}
+    for x in (0.01, 0.05):
+        p = EDMDParameters(alpha=0.8, alpha0=0.8, mass_ratio=2.0, particles=1000, density=0.01,
+                           tracer_fraction=x, tracer_collisions=500 * round(x * 1000), max_lag=24,
+                           msd_max_collisions=48)
+        out = run_point(p, replicas=4, seed=17, workers=1)
+        got[x] = {k: (np.atleast_1d(out[k])[:2], np.atleast_1d(out[k + "_se"])[:2]) for k in keys}
+    for k in keys:
+        (va, sa), (vb, sb) = got[0.01][k], got[0.05][k]
+        assert np.all(np.abs(va - vb) < 3 * np.hypot(sa, sb)), (k, va, vb, sa, sb)

@@ -486,8 +486,14 @@ def run_events(pos, img, vel, tloc, mass, rad, kind, tracer_id, count,
                alpha_gg, alpha_tg, t_c, collapse_dt, collapse_count,
                g, counters,
                out_tracer, out_time, out_pos, out_vpre, out_vpost, out_tphys, n_out_start,
-               collision_stop, t_stop_md, t_stop_phys):
+               tracer_rows, quota, collision_stop, t_stop_md, t_stop_phys):
     """Process events until a stop condition; returns the number of filled output rows.
+
+    A tracer emits a row for each collision until it has emitted ``quota``
+    (``tracer_rows[tid]`` counts them): the counted sequences are selected by
+    count, not by a common stopping time, so no tracer's last flight is cut
+    short (a common stop biases the completed flights short by 1/(flights)).
+    Tracers past their quota keep moving and colliding, silently.
 
     Stops before the first event that would (i) make the total number of
     collisions exceed ``collision_stop``, (ii) fall after MD time ``t_stop_md``
@@ -570,10 +576,17 @@ def run_events(pos, img, vel, tloc, mass, rad, kind, tracer_id, count,
             mred = mi * mj / (mi + mj)
             dp = mred * (1.0 + a_ij) * gn  # momentum given by j to i is -dp n
             # pre-collision tracer velocities for the output
+            wrote_i = False
+            wrote_j = False
             for side in range(2):
                 p = i if side == 0 else j
                 tid = tracer_id[p]
-                if tid >= 0 and not (kind[i] == 1 and kind[j] == 1):
+                if tid >= 0 and tracer_rows[tid] < quota:
+                    tracer_rows[tid] += 1
+                    if side == 0:
+                        wrote_i = True
+                    else:
+                        wrote_j = True
                     out_tracer[nout] = tid
                     out_time[nout] = t
                     for a in range(3):
@@ -602,12 +615,14 @@ def run_events(pos, img, vel, tloc, mass, rad, kind, tracer_id, count,
             g[G_VIRIAL] += sij * abs(dp)
             # post-collision velocities for the rows written above
             k = nout
-            for side in (1, 0):
-                p = i if side == 0 else j
-                if tracer_id[p] >= 0 and not (kind[i] == 1 and kind[j] == 1):
-                    k -= 1
-                    for a in range(3):
-                        out_vpost[k, a] = vel[p, a]
+            if wrote_j:
+                k -= 1
+                for a in range(3):
+                    out_vpost[k, a] = vel[j, a]
+            if wrote_i:
+                k -= 1
+                for a in range(3):
+                    out_vpost[k, a] = vel[i, a]
             if tracer_pair:
                 counters[C_COLL_TG] += 1
                 g[G_VIRIAL_TR] += sij * abs(dp)

@@ -56,7 +56,7 @@ def run_edmd(params: EDMDParameters, replicas: int = 10, seed: int = 0, *, worke
 
     task = EDMDTask(params, **task_options)
     results = run_replicas(task, replicas, seed, workers=workers,
-                           total=replicas * params.tracer_collisions, desc="edmd", quiet=quiet,
+                           total=replicas * params.counted_collisions, desc="edmd", quiet=quiet,
                            on_result=on_result)
     ens = ReplicaEnsemble([r.accumulator for r in results], [r.scalars for r in results])
     return ens, results
@@ -106,7 +106,8 @@ def run_point(params: EDMDParameters, replicas: int = 10, seed: int = 1, *, work
 _NOT_AVERAGED = ("wall_seconds", "collisions", "events", "cell_crossings", "stale_events",
                  "rescales", "tc_elastic_collisions", "collisions_per_second",
                  "events_per_second", "clustering_warning", "density", "particles", "tracers",
-                 "box_length", "cell_size", "packing_fraction", "critical_length")
+                 "box_length", "cell_size", "packing_fraction", "critical_length",
+                 "collisions_per_tracer", "tracer_collisions_run")
 
 
 def summarise(params: EDMDParameters, ensemble: ReplicaEnsemble, results, seed: int, *,
@@ -153,6 +154,8 @@ def summarise(params: EDMDParameters, ensemble: ReplicaEnsemble, results, seed: 
         "packing_fraction": p.packing_fraction,
         "collisions": coll,
         "events": ev,
+        # every tracer of every replica counted exactly Q collisions (sequences selected by count)
+        "collisions_per_tracer": p.collisions_per_tracer,
         "wall_seconds": float(wall_seconds) if wall_seconds is not None else core,
         "core_seconds": core,
         # production-phase rate of each replica (one core each), averaged over replicas

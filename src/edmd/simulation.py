@@ -103,7 +103,9 @@ class EDMDParameters:
     density : gas number density n sigma^3
     tracer_fraction : x; n_t = round(x N) >= 1 tracers (ignored when the tracer
         equals a gas particle: then every particle is a tracer)
-    tracer_collisions : counted tracer-gas collisions per replica
+    tracer_collisions : requested tracer-gas collisions per replica; each tracer
+        records exactly Q = tracer_collisions // n_tracers of them
+        (:attr:`collisions_per_tracer`), Q n_t in all (:attr:`counted_collisions`)
     transient : collisions per particle run (and discarded) before counting
     sample_interval : collisions per particle between diagnostic samples
     cell_size : cell edge in sigma (None: :func:`default_cell_size`, ~1/2 particle per cell)
@@ -201,6 +203,16 @@ class EDMDParameters:
         return max(1, int(round(self.tracer_fraction * self.particles)))
 
     @property
+    def collisions_per_tracer(self) -> int:
+        """Q: counted collisions of every tracer (sequences selected by count, unbiased)."""
+        return int(self.tracer_collisions) // self.n_tracers
+
+    @property
+    def counted_collisions(self) -> int:
+        """Q n_t, the counted tracer collisions of a replica."""
+        return self.collisions_per_tracer * self.n_tracers
+
+    @property
     def gas_particles(self) -> int:
         return int(self.particles) if self.equal_tracer else int(self.particles) - self.n_tracers
 
@@ -264,8 +276,10 @@ class EDMDState:
     the pending event ``ev_*`` and the stored best collision ``best_*`` (see
     ``_kernels``); the heap ``heap``/``hkey``/``hpos``; ``t_last`` (time of the last
     collision, TC model and collapse watch) and ``fast`` (run length of fast
-    collisions).  ``g`` and ``counters`` hold the scalars (``_kernels.G_*``,
-    ``_kernels.C_*``).
+    collisions); ``tracer_rows`` (n_tracers,) event rows each tracer has emitted
+    since :meth:`EDMDSimulation.start_counting`.  Cell, list, event, heap and
+    collision-count arrays are int32 (smaller working set).  ``g`` and
+    ``counters`` hold the scalars (``_kernels.G_*``, ``_kernels.C_*``).
     """
 
     L: float
@@ -296,6 +310,7 @@ class EDMDState:
     hpos: np.ndarray
     t_last: np.ndarray
     fast: np.ndarray
+    tracer_rows: np.ndarray
     g: np.ndarray
     counters: np.ndarray
 
@@ -384,19 +399,22 @@ class EDMDSimulation:
             if vel.shape != (n, 3) or not np.all(np.isfinite(vel)):
                 raise ValueError(f"velocities must be a finite ({n}, 3) array, got shape {vel.shape}")
         ncell = m ** 3
+        # 32-bit indices and counters: a smaller working set (13 % faster at N = 32000, where
+        # the event loop is bound by memory; docs/readme/edmd.md)
+        ix = np.int32
         st = EDMDState(
             L=L, m=m, w=L / m, pos=pos, img=np.zeros((n, 3), np.int64), vel=vel,
             tloc=np.zeros(n), mass=mass, rad=rad, kind=kind, tracer_id=tracer_id,
-            count=np.zeros(n, np.int64), cell=np.zeros((n, 4), np.int64),
-            head=np.full(ncell, -1, np.int64), nxt=np.full(n, -1, np.int64),
-            prv=np.full(n, -1, np.int64), ev_time=np.full(n, np.inf),
-            ev_type=np.full(n, K.NO_EVENT, np.int64), ev_partner=np.full(n, -1, np.int64),
-            ev_pcount=np.zeros(n, np.int64), best_time=np.full(n, np.inf),
-            best_partner=np.full(n, -1, np.int64), best_pcount=np.zeros(n, np.int64),
-            heap=np.arange(n, dtype=np.int64), hkey=np.full(n, np.inf),
-            hpos=np.arange(n, dtype=np.int64),
+            count=np.zeros(n, ix), cell=np.zeros((n, 4), ix),
+            head=np.full(ncell, -1, ix), nxt=np.full(n, -1, ix),
+            prv=np.full(n, -1, ix), ev_time=np.full(n, np.inf),
+            ev_type=np.full(n, K.NO_EVENT, ix), ev_partner=np.full(n, -1, ix),
+            ev_pcount=np.zeros(n, ix), best_time=np.full(n, np.inf),
+            best_partner=np.full(n, -1, ix), best_pcount=np.zeros(n, ix),
+            heap=np.arange(n, dtype=ix), hkey=np.full(n, np.inf),
+            hpos=np.arange(n, dtype=ix),
             t_last=np.full(n, -np.inf), fast=np.zeros(n, np.int64),
-            g=np.zeros(K.N_G), counters=np.zeros(K.N_C, np.int64))
+            tracer_rows=np.zeros(nt, np.int64), g=np.zeros(K.N_G), counters=np.zeros(K.N_C, np.int64))
         K.build_cells(st.pos, st.w, st.m, st.cell, st.head, st.nxt, st.prv)
         self.state = st
         gap, i, j = self.min_gap()
@@ -420,6 +438,27 @@ class EDMDSimulation:
         cap = int(min(max(4 * p.n_tracers, 4096), 1 << 20))
         self._buffer = CollisionEvents.empty(cap)
         self._tphys = np.zeros(cap)
+        #: rows a tracer may emit (None: no limit); see :meth:`start_counting`
+        self.tracer_quota = None
+
+    def start_counting(self, quota=None):
+        """From now on each tracer emits rows for its next ``quota`` collisions only.
+
+        Selecting every tracer's sequence by count (rather than stopping all
+        at a common time) keeps the completed free flights unbiased.  Tracers
+        keep colliding after their quota, without rows.  ``None``: no limit.
+        """
+        if quota is not None:
+            _check_int("quota", quota, 0)
+        self.tracer_quota = None if quota is None else int(quota)
+        self.state.tracer_rows[:] = 0
+
+    @property
+    def tracers_done(self) -> int:
+        """Tracers that have emitted their quota (0 without a quota)."""
+        if self.tracer_quota is None:
+            return 0
+        return int(np.count_nonzero(self.state.tracer_rows >= self.tracer_quota))
 
     # ---------------------------------------------------------------- state
     @property
@@ -510,6 +549,7 @@ class EDMDSimulation:
                 float(p.alpha), float(p.alpha0), self._tc, self._collapse_dt,
                 int(p.collapse_collisions), st.g, st.counters,
                 bb.tracer, bb.time, bb.position, bb.v_pre, bb.v_post, self._tphys[:room], 0,
+                st.tracer_rows, big if self.tracer_quota is None else self.tracer_quota,
                 cstop, tmd, tph)
             if nout and on_events is not None:
                 on_events(b.head(nout), self._tphys[:nout])
@@ -602,7 +642,13 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
              frame_interval: float | None = None, frame_clock: str = "md",
              collision_log=None, log_tracers=None, positions=None, velocities=None,
              on_events=None) -> EDMDResult:
-    """Run one replica: transient, then count ``params.tracer_collisions`` tracer collisions.
+    """Run one replica: transient, then Q = ``params.collisions_per_tracer`` collisions per tracer.
+
+    Every tracer records exactly Q collisions (its sequence is selected by
+    count); the run goes on until the last tracer has its Q, tracers already
+    done keep moving and colliding without rows.  Stopping all tracers at a
+    common time instead would cut every tracer's running flight and bias the
+    completed ones short (mean free time tau (1 - 1/Q)).
 
     progress : callable(n), optional
         Called with the number of newly counted tracer collisions.
@@ -618,6 +664,10 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
     Returns an :class:`EDMDResult` (unpacks as ``accumulator, scalars``).
     """
     p = params
+    quota = p.collisions_per_tracer
+    if quota < 1:
+        raise ValueError(f"tracer_collisions={p.tracer_collisions} gives no collision per tracer "
+                         f"({p.n_tracers} tracers): ask for at least {p.n_tracers} per replica")
     if frame_clock not in ("md", "physical"):
         raise ValueError(f"frame_clock must be 'md' or 'physical', got {frame_clock!r}")
     if trajectory is not None and not (frame_interval is not None and frame_interval > 0):
@@ -655,6 +705,8 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
     n_transient = len(series)
     g0, c0 = _counter_snapshot(sim)
     wall_prod0 = _time.perf_counter()
+    sim.start_counting(quota)
+    total = p.counted_collisions
 
     acc = TracerAccumulator(p.n_tracers, max_lag=p.max_lag, msd_max_collisions=p.msd_max_collisions)
     counted = [0]
@@ -693,11 +745,11 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
             clock0 = sim.time if frame_clock == "md" else sim.physical_time
             next_frame = clock0 + frame_interval
         next_sample = sim.collisions + per_sample
-        while counted[0] < p.tracer_collisions:
+        while counted[0] < total:
             kw = {}
             if next_frame is not None:
                 kw["md_time" if frame_clock == "md" else "physical_time"] = next_frame
-            sim.advance(collisions=next_sample, rows=p.tracer_collisions - counted[0],
+            sim.advance(collisions=next_sample, rows=total - counted[0],
                         on_events=consume, **kw)
             if sim.collisions >= next_sample:
                 take_sample()
@@ -768,6 +820,14 @@ def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
         if int_sqrt_t > 0 else np.nan,
         "collision_frequency_ratio": 1.0,
     }
+    # tracer collisions in the production run, counted or not (after its quota a tracer goes on)
+    run_tr = 2 * d_gg if p.equal_tracer else d_tg
+    md = out["md_time"]
+    out["collisions_per_tracer"] = p.collisions_per_tracer
+    out["tracer_collisions_run"] = run_tr
+    # extra collisions spent waiting for the slowest tracer (Poisson tail, ~ 4 sqrt(Q) / Q)
+    out["stopping_overhead"] = run_tr / p.counted_collisions - 1.0
+    out["tracer_collision_frequency"] = run_tr / p.n_tracers / md if md > 0 else np.nan
     if not p.equal_tracer and d_gg > 0:
         # nu0/nu: counted tracer-gas collisions per tracer over gas-gas collisions per gas particle
         out["collision_frequency_ratio"] = (d_tg / nt) / (2.0 * d_gg / ng)

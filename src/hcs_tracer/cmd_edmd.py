@@ -47,7 +47,8 @@ def add_parser(subparsers):
                    help="tracers / N (default 0.01; ignored when the tracer equals a gas particle: "
                         "then every particle is a tracer)")
     p.add_argument("--tracer-collisions", type=str, default="1e6", metavar="T",
-                   help="counted tracer collisions over all replicas (default 1e6)")
+                   help="requested tracer collisions over all replicas (default 1e6); each tracer "
+                        "counts exactly Q = per-replica // tracers of them")
     p.add_argument("--replicas", type=int, default=10, metavar="R", help="independent replicas (default 10)")
     p.add_argument("--seed", type=int, default=1, metavar="S", help="run seed (default 1)")
     p.add_argument("--workers", type=int, default=None, metavar="W",
@@ -138,6 +139,10 @@ def build_parameters(args):
             if msg.startswith(field + " "):
                 msg = opt + msg[len(field):]
         raise UsageError(msg) from None
+    if params.collisions_per_tracer < 1:
+        raise UsageError(f"--tracer-collisions {total} over {args.replicas} replicas gives less than "
+                         f"one collision per tracer ({params.n_tracers} tracers per replica): ask "
+                         f"for at least {params.n_tracers * args.replicas}")
     return params, total
 
 
@@ -177,7 +182,8 @@ def format_summary(out: dict, terms: int = 5) -> str:
     lines = [
         f"EDMD  alpha={out['alpha']:g} alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
         f"sigma0/sigma={out['size_ratio']:g}  seed={out['seed']}",
-        f"  {out['replicas']} replicas, {out['tracer_collisions']:,} counted tracer collisions; "
+        f"  {out['replicas']} replicas, {out['tracer_collisions']:,} counted tracer collisions "
+        f"({out.get('collisions_per_tracer', '?')} per tracer); "
         f"N={out['particles']} ({out['tracers']} tracers), n sigma^3={out['density']:g}, "
         f"L={out['box_length']:.1f} (L_c={out['critical_length']:.1f}), cell {out['cell_size']:.2f}",
         "",
@@ -202,6 +208,7 @@ def format_summary(out: dict, terms: int = 5) -> str:
         ("nu/nu_Maxwell (gas, chi)", "gas_collision_frequency_ratio", None),
         ("P/(n T)", "compressibility_factor", None),
         ("max shear amplitude", "max_shear_amplitude", None),
+        ("stopping overhead", "stopping_overhead", None),
     ]
     lines.append("")
     for label, key, tkey in rows:
