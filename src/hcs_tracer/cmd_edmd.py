@@ -169,58 +169,31 @@ def run(args) -> int:
     return 0
 
 
-def _pm(v, e, spec=".4f"):
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "undefined"
-    if e is None or (isinstance(e, float) and not math.isfinite(e)):
-        return format(v, spec)
-    return f"{format(v, spec)} ± {format(e, spec)}"
+# EDMD rows beyond the ones both simulators share (hcs_tracer.report.COMMON_ROWS)
+EDMD_ROWS = (
+    ("zeta/nu per collision", "cooling_rate", "cooling_rate_counted"),
+    ("nu/nu_Maxwell (gas, chi)", "gas_collision_frequency_ratio", None),
+    ("P/(n T)", "compressibility_factor", None),
+    ("max shear amplitude", "max_shear_amplitude", None),
+    ("stopping overhead", "stopping_overhead", None),
+)
 
 
 def format_summary(out: dict, terms: int = 5) -> str:
-    th = out.get("theory") or {}
-    lines = [
+    from .report import format_summary as _format
+
+    header = [
         f"EDMD  alpha={out['alpha']:g} alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
         f"sigma0/sigma={out['size_ratio']:g}  seed={out['seed']}",
         f"  {out['replicas']} replicas, {out['tracer_collisions']:,} counted tracer collisions "
         f"({out.get('collisions_per_tracer', '?')} per tracer); "
         f"N={out['particles']} ({out['tracers']} tracers), n sigma^3={out['density']:g}, "
         f"L={out['box_length']:.1f} (L_c={out['critical_length']:.1f}), cell {out['cell_size']:.2f}",
-        "",
-        "  k   c_{k+1}/c_k            theory Omega",
     ]
-    omega = th.get("perseverance")
-    for k in range(min(terms, len(out["ratios"]))):
-        lines.append(f"  {k + 1}   {_pm(out['ratios'][k], out['ratios_se'][k])}     "
-                     f"{'' if omega is None else format(omega, '.4f')}")
-    rows = [
-        ("MSD per collision (sum c_k)", "msd_per_collision", "msd_per_collision"),
-        ("<r> (ell)", "mean_free_path", None),
-        ("<r^2> (ell^2)", "mean_square_free_path", None),
-        ("kappa = <r^2>/(2<r>^2)", "kappa", None),
-        ("<omega>", "mean_persistence_ratio", "mean_persistence_ratio"),
-        ("<v1/v2>", "velocity_ratio", "velocity_ratio"),
-        ("<v1>/<v2>", "mean_velocity_ratio", None),
-        ("T0/T", "temperature_ratio", "temperature_ratio"),
-        ("a2 (gas)", "a2", "a2"),
-        ("nu0/nu (counted)", "collision_frequency_ratio", "upsilon"),
-        ("zeta/nu per collision", "cooling_rate", "cooling_rate_counted"),
-        ("nu/nu_Maxwell (gas, chi)", "gas_collision_frequency_ratio", None),
-        ("P/(n T)", "compressibility_factor", None),
-        ("max shear amplitude", "max_shear_amplitude", None),
-        ("stopping overhead", "stopping_overhead", None),
-    ]
-    lines.append("")
-    for label, key, tkey in rows:
-        if key not in out:
-            continue
-        theory_v = th.get(tkey) if tkey else None
-        t = "" if theory_v is None else f"   theory {theory_v:.4f}"
-        lines.append(f"  {label:<28} {_pm(out.get(key), out.get(key + '_se'))}{t}")
-    lines.append("")
+    footer = []
     if out.get("clustering_warning"):
-        lines.append("  WARNING: the gas became inhomogeneous (see max shear amplitude)")
-    lines.append(f"  wall {out['wall_seconds']:.1f} s, {out['collisions_per_second'] / 1e3:.0f} k "
-                 f"collisions/s and {out['events_per_second'] / 1e6:.2f} M events/s per core; "
-                 f"physical time {out.get('physical_time', float('nan')):.4g}")
-    return "\n".join(lines)
+        footer.append("  WARNING: the gas became inhomogeneous (see max shear amplitude)")
+    footer.append(f"  wall {out['wall_seconds']:.1f} s, {out['collisions_per_second'] / 1e3:.0f} k "
+                  f"collisions/s and {out['events_per_second'] / 1e6:.2f} M events/s per core; "
+                  f"physical time {out.get('physical_time', float('nan')):.4g}")
+    return _format(out, header, EDMD_ROWS, footer, terms)
