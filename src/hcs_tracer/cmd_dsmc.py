@@ -39,7 +39,9 @@ def add_parser(subparsers):
     p.add_argument("--size-ratio", type=float, default=1.0, metavar="S",
                    help="sigma0/sigma > 0 (default 1)")
     p.add_argument("--tracer-collisions", type=str, default="1e7", metavar="N",
-                   help="counted tracer collisions over all replicas (default 1e7)")
+                   help="counted tracer collisions over all replicas (default 1e7); every "
+                        "tracer counts the same number, N // (R x tracers), so the total "
+                        "done (reported) can be slightly less")
     p.add_argument("--replicas", type=int, default=10, metavar="R", help="independent replicas (default 10)")
     p.add_argument("--seed", type=int, default=1, metavar="S", help="run seed (default 1)")
     p.add_argument("--workers", type=int, default=None, metavar="W",
@@ -138,8 +140,10 @@ def format_summary(out: dict, terms: int = 5) -> str:
         ("<r^2> (ell^2)", "mean_square_free_path", None),
         ("kappa = <r^2>/(2<r>^2)", "kappa", None),
         ("<omega>", "mean_persistence_ratio", "mean_persistence_ratio"),
-        ("<v1/v2>", "velocity_ratio", "velocity_ratio"),
-        ("<v1>/<v2>", "mean_velocity_ratio", None),
+        # Eq. (vpvA) estimates vbar0(t)/vbar0(t + tau0), i.e. <v1>/<v2>, not the
+        # per-collision <v1/v2> (paper, Fig. v1overv2): compare it with the former
+        ("<v1/v2> (per collision)", "velocity_ratio", None),
+        ("<v1>/<v2>", "mean_velocity_ratio", "velocity_ratio"),
         ("T0/T", "temperature_ratio", "temperature_ratio"),
         ("a2 (gas)", "a2", None),
         ("nu0/nu (counted)", "collision_frequency_ratio", "upsilon"),
@@ -148,6 +152,8 @@ def format_summary(out: dict, terms: int = 5) -> str:
     for label, key, tkey in rows:
         theory_v = th.get(tkey) if tkey else None
         t = "" if theory_v is None else f"   theory {theory_v:.4f}"
+        if key == "mean_velocity_ratio" and theory_v is not None:
+            t += " (Eq. vpvA)"
         lines.append(f"  {label:<28} {_pm(out.get(key), out.get(key + '_se'))}{t}")
     lines.append("")
     lines.append(f"  wall {out['wall_seconds']:.1f} s, {out['collisions_per_second'] / 1e6:.2f} M "
