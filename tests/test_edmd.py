@@ -352,7 +352,7 @@ def test_results_do_not_depend_on_a_small_tracer_fraction():
     # their effect on the gas, which must be invisible at small fractions.  m0/m = 2,
     # alpha = alpha0 = 0.8, n sigma^3 = 0.01, N = 1000, 4 replicas of Q = 500 counted collisions
     # per tracer.  (At x = 0.2 it is not: the tracers' inelastic collisions add to the gas cooling
-    # and T0/T rises by 3 %, c2/c1 by 0.016 -- docs/readme/edmd.md.)
+    # and T0/T rises by 3 %, c2/c1 by 0.016 -- docs/edmd.md.)
     from edmd import run_point
 
     keys = ("ratios", "msd_per_collision", "temperature_ratio")

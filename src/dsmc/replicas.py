@@ -164,20 +164,15 @@ def run_point(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_collision
     params = DSMCParameters(alpha, alpha0, mass_ratio, size_ratio, **options)
     params = plan(params, tracer_collisions, replicas, tracers_given=tracers_given)
 
+    from hcs_tracer.store import replica_store
+
+    def write(store, i, replica_seed, result):
+        store.add_replica(i, seed=replica_seed, accumulator=result[0], scalars=result[1])
+
     t0 = _time.perf_counter()
-    store = None
-    on_result = None
-    if output is not None:
-        from hcs_tracer.replicas import replica_seeds
-        from hcs_tracer.store import RunFile
-
-        seeds = replica_seeds(seed, replicas)
-        store = RunFile(output, method="dsmc", parameters=params.to_dict(), seed=seed,
-                        units=UNITS, command=command)
-
-        def on_result(i, result):
-            store.add_replica(i, seed=seeds[i], accumulator=result[0], scalars=result[1])
-    try:
+    with replica_store(output, method="dsmc", parameters=params.to_dict(), seed=seed,
+                       replicas=replicas, units=UNITS, command=command,
+                       write=write) as (store, on_result):
         accs, scalars, _ = run(params, tracer_collisions, replicas, seed, workers=workers,
                                quiet=quiet, on_result=on_result)
         out = summarize(params, accs, scalars, seed=seed,
@@ -185,7 +180,4 @@ def run_point(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_collision
                         tracer_collisions_requested=tracer_collisions)
         if store is not None:
             store.set_summary(out)
-    finally:
-        if store is not None:
-            store.close()
     return out

@@ -71,34 +71,26 @@ def run_point(params: EDMDParameters, replicas: int = 10, seed: int = 1, *, work
     replica written as it finishes (accumulator, scalars and the diagnostic
     time series under ``series``).
     """
+    from hcs_tracer.store import replica_store
+
+    def write(store, i, replica_seed, result):
+        g = store.add_replica(i, seed=replica_seed, accumulator=result.accumulator,
+                              scalars=result.scalars)
+        sg = g.create_group("series")
+        for k, v in result.series.items():
+            sg.create_dataset(k, data=np.asarray(v))
+        store.h5.flush()
+
     t0 = _time.perf_counter()
-    store = None
-    on_result = None
-    if output is not None:
-        from hcs_tracer.replicas import replica_seeds
-        from hcs_tracer.store import RunFile
-
-        seeds = replica_seeds(seed, replicas)
-        store = RunFile(output, method="edmd", parameters=params.to_dict(), seed=seed,
-                        units=UNITS, command=command)
-
-        def on_result(i, result):
-            g = store.add_replica(i, seed=seeds[i], accumulator=result.accumulator,
-                                  scalars=result.scalars)
-            sg = g.create_group("series")
-            for k, v in result.series.items():
-                sg.create_dataset(k, data=np.asarray(v))
-            store.h5.flush()
-    try:
+    with replica_store(output, method="edmd", parameters=params.to_dict(), seed=seed,
+                       replicas=replicas, units=UNITS, command=command,
+                       write=write) as (store, on_result):
         ens, results = run_edmd(params, replicas, seed, workers=workers, quiet=quiet,
                                 on_result=on_result, **task_options)
         out = summarise(params, ens, results, seed, wall_seconds=_time.perf_counter() - t0,
                         tracer_collisions_requested=tracer_collisions_requested)
         if store is not None:
             store.set_summary(out)
-    finally:
-        if store is not None:
-            store.close()
     return out
 
 

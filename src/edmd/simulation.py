@@ -40,7 +40,7 @@ __all__ = [
 SQRT_PI = math.sqrt(math.pi)
 
 #: Target mean number of particles per cell of the default cell-size rule
-#: (measured optimum, see docs/readme/edmd.md and benchmarks/bench_edmd.py).
+#: (measured optimum, see docs/edmd.md and benchmarks/bench_edmd.py).
 CELL_OCCUPANCY = 0.5
 
 #: Thresholds of the clustering diagnostic (recorded; a warning when exceeded).
@@ -85,7 +85,7 @@ def default_cell_size(total_density: float, contact: float, length: float,
     In a dilute gas cells of size sigma are nearly empty and a free path of
     ~1/(sqrt2 pi n) crosses dozens of them, so the event count is dominated by
     crossings; cells holding ~1/2 particle balance crossings against pair tests
-    at every density (cost model and measurement, docs/readme/edmd.md).
+    at every density (cost model and measurement, docs/edmd.md).
     w = L/M with M >= 3 an integer.
     """
     w = max(contact, (occupancy / total_density) ** (1.0 / 3.0))
@@ -400,7 +400,7 @@ class EDMDSimulation:
                 raise ValueError(f"velocities must be a finite ({n}, 3) array, got shape {vel.shape}")
         ncell = m ** 3
         # 32-bit indices and counters: a smaller working set (13 % faster at N = 32000, where
-        # the event loop is bound by memory; docs/readme/edmd.md)
+        # the event loop is bound by memory; docs/edmd.md)
         ix = np.int32
         st = EDMDState(
             L=L, m=m, w=L / m, pos=pos, img=np.zeros((n, 3), np.int64), vel=vel,

@@ -111,51 +111,16 @@ def run(args) -> int:
     return 0
 
 
-def _pm(v, e, spec=".4f"):
-    if v is None:
-        return "undefined"
-    if e is None or (isinstance(e, float) and not math.isfinite(e)):
-        return format(v, spec)
-    return f"{format(v, spec)} ± {format(e, spec)}"
-
-
 def format_summary(out: dict, terms: int = 5) -> str:
-    th = out.get("theory") or {}
-    lines = [
+    from .report import format_summary as _format
+
+    header = [
         f"DSMC  alpha={out['alpha']:g} alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
         f"sigma0/sigma={out['size_ratio']:g}  seed={out['seed']}",
         f"  {out['replicas']} replicas, {out['tracer_collisions']:,} counted tracer collisions, "
         f"{out['parameters']['gas_particles']} gas particles, {out['parameters']['tracers']} tracers "
         f"per replica, K={out['parameters']['max_lag']}",
-        "",
-        "  k   c_{k+1}/c_k            theory Omega",
     ]
-    omega = th.get("perseverance")
-    for k in range(min(terms, len(out["ratios"]))):
-        lines.append(f"  {k + 1}   {_pm(out['ratios'][k], out['ratios_se'][k])}     "
-                     f"{'' if omega is None else format(omega, '.4f')}")
-    rows = [
-        ("MSD per collision (sum c_k)", "msd_per_collision", "msd_per_collision"),
-        ("<r> (ell)", "mean_free_path", None),
-        ("<r^2> (ell^2)", "mean_square_free_path", None),
-        ("kappa = <r^2>/(2<r>^2)", "kappa", None),
-        ("<omega>", "mean_persistence_ratio", "mean_persistence_ratio"),
-        # Eq. (vpvA) estimates vbar0(t)/vbar0(t + tau0), i.e. <v1>/<v2>, not the
-        # per-collision <v1/v2> (paper, Fig. v1overv2): compare it with the former
-        ("<v1/v2> (per collision)", "velocity_ratio", None),
-        ("<v1>/<v2>", "mean_velocity_ratio", "velocity_ratio"),
-        ("T0/T", "temperature_ratio", "temperature_ratio"),
-        ("a2 (gas)", "a2", None),
-        ("nu0/nu (counted)", "collision_frequency_ratio", "upsilon"),
-    ]
-    lines.append("")
-    for label, key, tkey in rows:
-        theory_v = th.get(tkey) if tkey else None
-        t = "" if theory_v is None else f"   theory {theory_v:.4f}"
-        if key == "mean_velocity_ratio" and theory_v is not None:
-            t += " (Eq. vpvA)"
-        lines.append(f"  {label:<28} {_pm(out.get(key), out.get(key + '_se'))}{t}")
-    lines.append("")
-    lines.append(f"  wall {out['wall_seconds']:.1f} s, {out['collisions_per_second'] / 1e6:.2f} M "
-                 f"collisions/s per core (gas + tracer)")
-    return "\n".join(lines)
+    footer = [f"  wall {out['wall_seconds']:.1f} s, {out['collisions_per_second'] / 1e6:.2f} M "
+              f"collisions/s per core (gas + tracer)"]
+    return _format(out, header, (), footer, terms)

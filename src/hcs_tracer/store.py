@@ -15,6 +15,7 @@ keeps every finished replica; the summary is written last.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
 import sys
@@ -27,7 +28,7 @@ from hcs_tracer import __version__
 FORMAT = "hcs-tracer-run"
 FORMAT_VERSION = 1
 
-__all__ = ["RunFile", "read_run", "json_default"]
+__all__ = ["RunFile", "read_run", "json_default", "replica_store"]
 
 
 def json_default(obj):
@@ -109,3 +110,23 @@ def read_run(path) -> dict:
                          "has_analysis": "analysis" in g})
         out["replicas"] = reps
         return out
+
+
+@contextlib.contextmanager
+def replica_store(output, *, method: str, parameters: dict, seed: int, replicas: int,
+                  units: dict, command: str | None, write):
+    """``(store, on_result)`` for :func:`hcs_tracer.replicas.run_replicas`.
+
+    Each finished replica is written at once by ``write(store, index, seed,
+    result)``, so an interrupted run keeps every finished replica.  With
+    ``output=None`` nothing is written and both are ``None``.
+    """
+    if output is None:
+        yield None, None
+        return
+    from hcs_tracer.replicas import replica_seeds
+
+    seeds = replica_seeds(seed, replicas)
+    with RunFile(output, method=method, parameters=parameters, seed=seed, units=units,
+                 command=command) as store:
+        yield store, lambda i, result: write(store, i, seeds[i], result)
