@@ -14,41 +14,18 @@ import math
 import sys
 
 from .cli import UsageError
+from .point_options import add_point_arguments, add_run_arguments, check_point_and_run, parse_count
 
 HELP = "DSMC of the HCS with tracer particles: c_k, ratios, MSD, T0/T, a2 with standard errors"
 
 
-def _count(text: str) -> int:
-    """'1e7' or '10000000' -> 10000000."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise UsageError(f"--tracer-collisions: {text!r} is not a number") from None
-    if not math.isfinite(value) or value < 1 or value != int(value):
-        raise UsageError(f"--tracer-collisions must be a positive integer (e.g. 1e7); got {text!r}")
-    return int(value)
-
-
 def add_parser(subparsers):
     p = subparsers.add_parser("dsmc", help=HELP, description=__doc__.splitlines()[0])
-    p.add_argument("--alpha", type=float, required=True, metavar="A",
-                   help="gas-gas coefficient of normal restitution in (0, 1]")
-    p.add_argument("--alpha0", type=float, metavar="A0",
-                   help="tracer-gas coefficient of normal restitution in (0, 1] (default: = --alpha)")
-    p.add_argument("--mass-ratio", type=float, default=1.0, metavar="M", help="m0/m > 0 (default 1)")
-    p.add_argument("--size-ratio", type=float, default=1.0, metavar="S",
-                   help="sigma0/sigma > 0 (default 1)")
-    p.add_argument("--tracer-collisions", type=str, default="1e7", metavar="N",
-                   help="counted tracer collisions over all replicas (default 1e7); every "
+    add_point_arguments(p)
+    add_run_arguments(p, default_collisions="1e7",
+                      collisions_help="counted tracer collisions over all replicas (default 1e7); every "
                         "tracer counts the same number, N // (R x tracers), so the total "
                         "done (reported) can be slightly less")
-    p.add_argument("--replicas", type=int, default=10, metavar="R", help="independent replicas (default 10)")
-    p.add_argument("--seed", type=int, default=1, metavar="S", help="run seed (default 1)")
-    p.add_argument("--workers", type=int, default=None, metavar="W",
-                   help="worker processes (default: all cores)")
-    p.add_argument("--output", metavar="FILE.h5", help="write an HDF5 run file (see hcs-tracer inspect)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
     g = p.add_argument_group("simulation options")
     g.add_argument("--gas-particles", type=int, default=None, metavar="N",
                    help="gas particles per replica (default 20000)")
@@ -74,19 +51,7 @@ def run(args) -> int:
 
     from .store import json_default
 
-    if args.replicas < 1:
-        raise UsageError(f"--replicas must be >= 1; got {args.replicas}")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be >= 1; got {args.workers}")
-    if args.seed < 0:
-        raise UsageError(f"--seed must be a non-negative integer; got {args.seed}")
-    alpha0 = args.alpha if args.alpha0 is None else args.alpha0
-    for name, v in (("--alpha", args.alpha), ("--alpha0", alpha0)):
-        if not (0.0 < v <= 1.0):
-            raise UsageError(f"{name} (coefficient of normal restitution) must lie in (0, 1]; got {v:g}")
-    for name, v in (("--mass-ratio", args.mass_ratio), ("--size-ratio", args.size_ratio)):
-        if not (math.isfinite(v) and v > 0):
-            raise UsageError(f"{name} must be a finite number > 0; got {v:g}")
+    alpha0 = check_point_and_run(args)
     options = dict(gas_particles=args.gas_particles, tracers=args.tracers, max_lag=args.max_lag,
                    msd_max_collisions=args.msd_max_collisions, equilibration=args.equilibration,
                    tracer_equilibration=args.tracer_equilibration, dt=args.dt)
@@ -95,7 +60,7 @@ def run(args) -> int:
             raise UsageError(f"--{name.replace('_', '-')} must be >= 1; got {v}")
     try:
         out = run_point(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
-                        tracer_collisions=_count(args.tracer_collisions), replicas=args.replicas,
+                        tracer_collisions=parse_count(args.tracer_collisions), replicas=args.replicas,
                         seed=args.seed, workers=args.workers, quiet=args.quiet,
                         output=args.output, command=" ".join(["hcs-tracer"] + sys.argv[1:]),
                         **options)

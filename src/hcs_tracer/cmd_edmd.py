@@ -16,29 +16,17 @@ import sys
 import warnings
 
 from .cli import UsageError
+from .point_options import add_point_arguments, add_run_arguments, check_point_and_run, parse_count
 
 HELP = "event-driven MD of the HCS with tracers: the DSMC measures from a different dynamics"
 
 
-def _count(text: str, name="--tracer-collisions") -> int:
-    try:
-        value = float(text)
-    except ValueError:
-        raise UsageError(f"{name}: {text!r} is not a number") from None
-    if not math.isfinite(value) or value < 1 or value != int(value):
-        raise UsageError(f"{name} must be a positive integer (e.g. 1e6); got {text!r}")
-    return int(value)
-
-
 def add_parser(subparsers):
     p = subparsers.add_parser("edmd", help=HELP, description=__doc__.splitlines()[0])
-    p.add_argument("--alpha", type=float, required=True, metavar="A",
-                   help="gas-gas coefficient of normal restitution in (0, 1]")
-    p.add_argument("--alpha0", type=float, metavar="A0",
-                   help="tracer-gas coefficient of normal restitution in (0, 1] (default: = --alpha)")
-    p.add_argument("--mass-ratio", type=float, default=1.0, metavar="M", help="m0/m > 0 (default 1)")
-    p.add_argument("--size-ratio", type=float, default=1.0, metavar="S",
-                   help="sigma0/sigma > 0 (default 1)")
+    add_point_arguments(p)
+    add_run_arguments(p, default_collisions="1e6",
+                      collisions_help="requested tracer collisions over all replicas (default 1e6); "
+                                      "each tracer counts exactly Q = per-replica // tracers of them")
     p.add_argument("--particles", type=int, default=4000, metavar="N",
                    help="spheres per replica, gas + tracers (default 4000)")
     p.add_argument("--density", type=float, default=0.01, metavar="n",
@@ -46,13 +34,6 @@ def add_parser(subparsers):
     p.add_argument("--tracer-fraction", type=float, default=0.01, metavar="x",
                    help="tracers / N (default 0.01; ignored when the tracer equals a gas particle: "
                         "then every particle is a tracer)")
-    p.add_argument("--tracer-collisions", type=str, default="1e6", metavar="T",
-                   help="requested tracer collisions over all replicas (default 1e6); each tracer "
-                        "counts exactly Q = per-replica // tracers of them")
-    p.add_argument("--replicas", type=int, default=10, metavar="R", help="independent replicas (default 10)")
-    p.add_argument("--seed", type=int, default=1, metavar="S", help="run seed (default 1)")
-    p.add_argument("--workers", type=int, default=None, metavar="W",
-                   help="worker processes (default: all cores)")
     p.add_argument("--trajectory", metavar="OUT.h5md",
                    help="H5MD trajectory of replica 0 (open with edmd.io.universe)")
     p.add_argument("--frame-interval", type=float, default=None, metavar="DT",
@@ -63,9 +44,6 @@ def add_parser(subparsers):
                    help="HDF5 log of the counted tracer collisions of replica 0")
     p.add_argument("--log-tracers", type=int, default=None, metavar="K",
                    help="log only tracers 0..K-1 (default all)")
-    p.add_argument("--output", metavar="RUN.h5", help="write an HDF5 run file (see hcs-tracer inspect)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
     g = p.add_argument_group("simulation options")
     g.add_argument("--transient", type=float, default=10.0, metavar="C",
                    help="collisions per particle discarded before counting (default 10)")
@@ -91,20 +69,9 @@ def build_parameters(args):
     """EDMDParameters from parsed arguments (ValueError names the option)."""
     from edmd import EDMDParameters, default_max_lag
 
-    if args.replicas < 1:
-        raise UsageError(f"--replicas must be >= 1; got {args.replicas}")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be >= 1; got {args.workers}")
-    if args.seed < 0:
-        raise UsageError(f"--seed must be a non-negative integer; got {args.seed}")
-    alpha0 = args.alpha if args.alpha0 is None else args.alpha0
-    for name, v in (("--alpha", args.alpha), ("--alpha0", alpha0)):
-        if not (0.0 < v <= 1.0):
-            raise UsageError(f"{name} (coefficient of normal restitution) must lie in (0, 1]; got {v:g}")
-    for name, v in (("--mass-ratio", args.mass_ratio), ("--size-ratio", args.size_ratio),
-                    ("--density", args.density)):
-        if not (math.isfinite(v) and v > 0):
-            raise UsageError(f"{name} must be a finite number > 0; got {v:g}")
+    alpha0 = check_point_and_run(args)
+    if not (math.isfinite(args.density) and args.density > 0):
+        raise UsageError(f"--density must be a finite number > 0; got {args.density:g}")
     if args.particles < 2:
         raise UsageError(f"--particles must be >= 2; got {args.particles}")
     if args.trajectory is not None and not (args.frame_interval and args.frame_interval > 0):
@@ -112,7 +79,7 @@ def build_parameters(args):
                          "with --frame-clock physical)")
     if args.log_tracers is not None and args.log_tracers < 1:
         raise UsageError(f"--log-tracers must be >= 1; got {args.log_tracers}")
-    total = _count(args.tracer_collisions)
+    total = parse_count(args.tracer_collisions)
     per_replica = -(-total // args.replicas)
     max_lag = args.max_lag if args.max_lag is not None else default_max_lag(
         args.alpha, alpha0, args.mass_ratio, args.size_ratio)
