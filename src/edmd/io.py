@@ -164,7 +164,21 @@ def _append(dset: h5py.Dataset, value) -> None:
     dset[n] = value
 
 
-class H5MDWriter:
+class _AppendingFile:
+    """An HDF5 file held open for appending (``self._f``); a context manager."""
+
+    def close(self) -> None:
+        if self._f.id.valid:
+            self._f.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class H5MDWriter(_AppendingFile):
     """Write an EDMD trajectory as an H5MD 1.1 file MDAnalysis can read.
 
     Parameters
@@ -303,16 +317,6 @@ class H5MDWriter:
         _append(self._time, float(time))
         self._f.flush()
 
-    def close(self) -> None:
-        if self._f.id.valid:
-            self._f.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
 
 @dataclass(frozen=True)
 class Trajectory:
@@ -407,7 +411,7 @@ def universe(path):
     return u
 
 
-class CollisionLogWriter:
+class CollisionLogWriter(_AppendingFile):
     """Append tracer--gas collision rows to an HDF5 log (optionally a subset of tracers).
 
     Layout::
@@ -477,16 +481,6 @@ class CollisionLogWriter:
                 self._d[name][start:start + k] = rows[name]
             self._f.flush()
         return k
-
-    def close(self) -> None:
-        if self._f.id.valid:
-            self._f.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def read_collision_log(path, *, physical_time: bool = False):
