@@ -5,11 +5,15 @@
 
 Figures (single process = one core unless stated):
   gas_collisions_per_s      the gas alone (no tracers), N_gas = default
-  tracer_kernel_per_s       tracer collisions/s of the kernel alone (events made, no analysis)
+  tracer_kernel_per_s       tracer collisions/s of the kernel alone, events written, with the
+                            gas stream switched off (the gas is then frozen: this is the
+                            tracers' own cost, N_tr = default)
   analysis_ns_per_event     the analysis accumulator alone, on recorded DSMC events
-  tracer_with_analysis_per_s  tracer collisions/s of a full replica (kernel + analysis), the gas's
-                            own collisions paid separately (subtracted at the gas-only rate)
-  replica_collisions_per_s  gas + tracer collisions/s of a full replica (everything)
+  tracer_with_analysis_per_s  as tracer_kernel_per_s with every event fed to the accumulator
+                            (K = 26 and the default K = 192)
+  replica_collisions_per_s  gas + tracer collisions/s of a full replica (everything), and the
+                            extra gas work of the count quota (gas collisions per counted
+                            tracer collision against the stationary ratio N nu / (2 N_tr nu0))
   time_to_se                wall seconds of `run_point` (all cores) to reach SE(c2/c1) <= 5e-4
                             at alpha = alpha0 = 0.8, m0 = m, sigma0 = sigma, 10 replicas
 Appends one record to benchmarks/results/dsmc.json.  CPU time (process_time) is used for
@@ -46,27 +50,35 @@ def gas_rate(n_gas, seconds):
     return (st.gas_collisions - n0) / (time.process_time() - t0)
 
 
-def tracer_kernel_rate(n_gas, n_tr, seconds, g_rate):
-    """Tracer collisions/s of the kernel with events written (gas share subtracted)."""
+def _tracers_only(n_tr, chunk):
+    """A stationary state with the gas stream switched off: only tracer candidates remain."""
     from dsmc import DSMCParameters, initial_state
     from dsmc.simulation import _Buffers, _run_kernel
 
-    p = DSMCParameters(alpha=0.8, alpha0=0.8, gas_particles=n_gas, tracers=n_tr)
+    p = DSMCParameters(alpha=0.8, alpha0=0.8, tracers=n_tr)
     st = initial_state(p, 2)
-    buf = _Buffers(1 << 15)
-    _run_kernel(st, p, buf, 1 << 62, 5 * n_gas, False)
-    g0, n0, t0 = st.gas_collisions, st.tracer_collisions, time.process_time()
+    buf = _Buffers(chunk)
+    _run_kernel(st, p, buf, 1 << 62, 10 * p.gas_particles, False)
+    st.params[0] = 0.0
+    _run_kernel(st, p, buf, chunk, 1 << 62, False)
+    return p, st, buf
+
+
+def tracer_kernel_rate(n_tr, seconds, chunk=1 << 15):
+    """Tracer collisions/s of the kernel with events written; a few chunks kept for the analysis."""
+    from dsmc.simulation import _run_kernel
+
+    p, st, buf = _tracers_only(n_tr, chunk)
     events = []
+    n, t0 = 0, time.process_time()
     while time.process_time() - t0 < seconds:
-        k = _run_kernel(st, p, buf, 1 << 15, 1 << 62, True)
+        k = _run_kernel(st, p, buf, chunk, 1 << 62, True)
+        n += k
         if len(events) < 8:
             ev = buf.events.head(k)
             events.append(type(ev)(*(a.copy() for a in (ev.tracer, ev.time, ev.position,
                                                           ev.v_pre, ev.v_post))))
-    cpu = time.process_time() - t0
-    gas = st.gas_collisions - g0
-    tr = st.tracer_collisions - n0
-    return tr / max(1e-9, cpu - gas / g_rate), events, p
+    return n / (time.process_time() - t0), events, p
 
 
 def analysis_cost(events, p, max_lag):
@@ -82,19 +94,39 @@ def analysis_cost(events, p, max_lag):
     return (time.process_time() - t0) / n * 1e9
 
 
-def replica_rate(n_gas, n_tr, collisions, g_rate):
+def tracer_with_analysis_rate(n_tr, seconds, max_lag, chunk=1 << 15):
+    """Kernel + accumulator, one process: tracer collisions per CPU second."""
+    from analysis import TracerAccumulator
+    from dsmc.simulation import _run_kernel
+
+    p, st, buf = _tracers_only(n_tr, chunk)
+    acc = TracerAccumulator(n_tr, max_lag=max_lag, msd_max_collisions=max(256, 2 * max_lag))
+    acc.accumulate(buf.events.head(_run_kernel(st, p, buf, chunk, 1 << 62, True)))
+    n, t0 = 0, time.process_time()
+    while time.process_time() - t0 < seconds:
+        k = _run_kernel(st, p, buf, chunk, 1 << 62, True)
+        acc.accumulate(buf.events.head(k))
+        n += k
+    return n / (time.process_time() - t0)
+
+
+def replica_rate(collisions):
+    """A full replica at the defaults (alpha = 0.8): everything, per CPU second."""
     from dsmc import DSMCParameters, simulate
 
-    p = DSMCParameters(alpha=0.8, alpha0=0.8, gas_particles=n_gas, tracers=n_tr, max_lag=26,
-                       msd_max_collisions=52)
+    p = DSMCParameters(alpha=0.8, alpha0=0.8)
     t0 = time.process_time()
     acc, s = simulate(p, 3, collisions)
     cpu = time.process_time() - t0
     gas = s["gas_collisions"] + s["equilibration_gas_collisions"]
     tr = s["counted_tracer_collisions"] + s["equilibration_tracer_collisions"]
+    stationary = p.gas_particles / (2 * p.tracers * s["collision_frequency_ratio"])
     return {"replica_collisions_per_s": (gas + tr) / cpu,
-            "tracer_with_analysis_per_s": tr / max(1e-9, cpu - gas / g_rate),
+            "replica_counted_tracer_collisions_per_s": s["counted_tracer_collisions"] / cpu,
             "replica_gas_collisions": gas, "replica_tracer_collisions": tr, "replica_cpu_s": cpu,
+            "replica_collisions_per_tracer": s["collisions_per_tracer"],
+            "quota_extra_gas_fraction":
+                s["gas_collisions"] / s["counted_tracer_collisions"] / stationary - 1.0,
             "accumulator_bytes": acc.memory_bytes}
 
 
@@ -159,20 +191,25 @@ def main(argv=None):
     g = gas_rate(n_gas, secs)
     rec["gas_collisions_per_s"] = g
     print(f"gas alone, N_gas={n_gas}: {g / 1e6:.2f} M collisions/s per core", flush=True)
-    n_tr = 20000
-    tk, events, p = tracer_kernel_rate(n_gas, n_tr, secs, g)
+    n_tr = DSMCParameters(alpha=1, alpha0=1).tracers
+    rec["tracers"] = n_tr
+    tk, events, p = tracer_kernel_rate(n_tr, secs)
     rec["tracer_kernel_per_s"] = tk
-    print(f"tracer kernel (events written, gas subtracted), N_tr={n_tr}: {tk / 1e6:.2f} M/s",
+    print(f"tracer kernel (events written, gas stream off), N_tr={n_tr}: {tk / 1e6:.2f} M/s",
           flush=True)
     for K in (26, 192):
         ns = analysis_cost(events, p, K)
         rec[f"analysis_ns_per_event_K{K}"] = ns
         print(f"analysis alone, K={K}: {ns:.0f} ns per event", flush=True)
-    rr = replica_rate(n_gas, n_tr, 2_000_000 if args.quick else 6_000_000, g)
+        ta = tracer_with_analysis_rate(n_tr, secs, K)
+        rec[f"tracer_with_analysis_per_s_K{K}"] = ta
+        print(f"tracer kernel + analysis, K={K}: {ta / 1e6:.2f} M tracer collisions/s", flush=True)
+    rr = replica_rate(2_000_000 if args.quick else 6_000_000)
     rec.update(rr)
-    print(f"full replica (alpha=0.8, K=26): {rr['replica_collisions_per_s'] / 1e6:.2f} M "
-          f"collisions/s per core (gas + tracer); tracer incl. analysis "
-          f"{rr['tracer_with_analysis_per_s'] / 1e6:.2f} M/s", flush=True)
+    print(f"full replica (alpha=0.8, defaults, {rr['replica_collisions_per_tracer']} collisions "
+          f"per tracer): {rr['replica_collisions_per_s'] / 1e6:.2f} M collisions/s per core "
+          f"(gas + tracer); the count quota costs {100 * rr['quota_extra_gas_fraction']:.0f} % "
+          f"extra gas collisions", flush=True)
     ts = time_to_se(5e-4, args.quick)
     rec["time_to_se"] = ts
     print("time to SE(c2/c1) <= 5e-4 at alpha=0.8 (10 replicas, all cores): "

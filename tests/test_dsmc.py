@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import theory
+from analysis import ReplicaEnsemble
 from dsmc import DSMCParameters, initial_state, simulate
 from dsmc import _kernels as K
 from dsmc.simulation import NU_MAXWELL, T_REF, _Buffers, _run_kernel
@@ -309,3 +310,33 @@ def test_elastic_light_tracer_equipartition_and_exact_elastic_values():
     ups = math.sqrt((1 + m0) / (2 * m0))
     assert abs(float(theory.upsilon(1.0, 1.0, m0, 1.0)) - ups) < 1e-9
     assert abs(s["collision_frequency_ratio"] - ups) < 0.01
+
+
+def test_every_tracer_counts_exactly_q_so_free_flights_are_unbiased():
+    # Stopping all tracers at a common time would leave each one's running (length-biased)
+    # flight out, giving <r> = ell (1 - 1/Q) and <tau> = (1 - 1/Q)/nu: 3 % low at Q = 30.
+    # Selecting each sequence by count (a tracer is frozen at its Q-th collision) is exact:
+    # elastic, <r> = vbar/nu = ell = 1 and <tau> = 1/nu_M = 1 (units of the module).
+    q, n_tr = 30, 2000
+    accs, scalars = [], []
+    for seed in range(21, 25):
+        p, (acc, s) = _short_run(1.0, n_gas=2000, n_tr=n_tr, n_events=q * n_tr + 17, seed=seed)
+        assert acc.n_collisions == q * n_tr and acc.n_free_paths == (q - 1) * n_tr
+        assert s["counted_tracer_collisions"] == q * n_tr and s["collisions_per_tracer"] == q
+        assert s["majorant_violations"] == 0
+        accs.append(acc)
+        scalars.append(s)
+    ens = ReplicaEnsemble(accs, scalars)
+    r, r_se = ens.estimate("mean_free_path")
+    tau, tau_se = ens.estimate("mean_free_time")
+    assert 0 < r_se < 0.004 and 0 < tau_se < 0.004
+    assert abs(r - 1.0) < 3 * r_se, (r, r_se)
+    assert abs(tau - 1.0) < 3 * tau_se, (tau, tau_se)
+    # the exposure-based nu0 (collisions / active tracer time) agrees with 1/<tau>
+    nu0, nu0_se = ens.estimate("tracer_collision_frequency")
+    assert abs(nu0 * tau - 1.0) < 0.01
+    # every counted sequence starts at a collision (equilibration is by count too, frozen
+    # tracers resume in thermostat units): elastic detailed balance, <v1> = <v2> exactly;
+    # a common-time start puts one time-stationary (slow-biased) v1 per tracer, -0.1 % at Q = 86
+    vr, vr_se = ens.estimate("mean_velocity_ratio")
+    assert 0 < vr_se < 5e-4 and abs(vr - 1.0) < 3 * vr_se, (vr, vr_se)

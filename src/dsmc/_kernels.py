@@ -15,8 +15,9 @@ first test with probability |v_i|/vmax and the second with |g|/(|v_i|+|v_j|),
 so each unordered pair collides at rate ``n pi sigma^2 |g| / (N-1)`` exactly
 (the two orderings add |v_i| + |v_j|, which the second test divides out).
 ``vmax`` is a rigorous bound: raised whenever a post-collision speed exceeds
-it, recomputed tightly at every rescale.  Tracer candidates (k, j) arrive in
-the same merged stream at rate ``N_tr n pi sigma_bar^2 (Vmax + vmax)`` with
+it, recomputed tightly at every rescale.  Tracer candidates (k, j), k among
+the active (not yet frozen) tracers, arrive in the same merged stream at rate
+``N_active n pi sigma_bar^2 (Vmax + vmax)`` with
 tests (|V_k|+|v_j|)/(Vmax+vmax) and |g|/(|V_k|+|v_j|).  The two-stage test
 costs two speed loads per rejected candidate instead of two velocity loads.
 """
@@ -36,7 +37,9 @@ F_W = 3           # tracer clock: epoch-unit physical time (positions += u dW)
 F_TIME = 4        # thermostat-frame (scaled) time, units ell / v_th(T_ref)
 F_E2 = 5          # sum of |v|^2 over the gas (current units), kept incrementally
 F_E2REF = 6       # sum of |v|^2 the gas has at T_ref (3 N T_ref / m)
-N_F = 7
+F_ACTIVE_TIME = 7  # integral of (active tracers) d(time): tracer exposure, for nu0
+F_ACTIVE_SINCE = 8  # thermostat-frame time of the last change of the active count
+N_F = 9
 
 I_GAS = 0         # accepted gas-gas collisions
 I_TR = 1          # accepted tracer-gas collisions
@@ -48,7 +51,14 @@ I_RESCALES = 6    # velocity rescalings of the gas
 I_RENORM = 7      # tracer-unit renormalisations (LAMBDA reset)
 I_NEXT_RESCALE = 8  # value of I_GAS at which the next rescale happens
 I_VIOLATIONS = 9  # majorant violations (stays 0: the bounds are rigorous)
-N_I = 10
+I_ACTIVE = 10     # tracers still collecting (the first I_ACTIVE entries of the active list)
+I_QUOTA = 11      # collisions per tracer after which it is frozen (0: no quota)
+N_I = 12
+
+# The event loop and what it calls allocate nothing: compiled without the
+# reference-counting runtime, so passing the state arrays to a called kernel
+# costs no atomic increments (with it, each tracer collision paid ~20 of them).
+_kernel = numba.njit(cache=True, _nrt=False)
 
 _LAMBDA_RENORM = 1e100
 _PROD_FLUSH = 1e-250
@@ -144,7 +154,7 @@ def maxwellian(rng, n, variance):
 # (g.sigma) sigma = (g - |g| e)/2.  We use the right-hand side: no basis
 # construction, no trigonometry, and the App. B rule is applied literally.
 
-@numba.njit(cache=True)
+@_kernel
 def _gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st):
     """v_i -> v_i - (1+alpha)/2 (g.s)s, v_j -> v_j + (1+alpha)/2 (g.s)s.
 
@@ -193,12 +203,15 @@ def _gas_candidate(gv, gs, n_gas, vmax, st):
 
 
 @numba.njit(inline="always")
-def _tracer_candidate(gv, gs, tu, ts, n_gas, n_tr, lam, bound, st):
+def _tracer_candidate(gv, gs, tu, ts, tact, n_gas, n_act, lam, bound, st):
     """One tracer candidate (k, j, gx, gy, gz, |g|, st), current units; k = -2 / -1 as for the gas.
 
+    k is drawn uniformly among the n_act active tracers ``tact[:n_act]`` and
+    returned as its slot in that list (the tracer is ``tact[slot]``);
     ``bound`` = LAMBDA * umax + vmax >= |V_k| + |v_j| >= |g|.
     """
-    k, st = _randint(st, n_tr)
+    slot, st = _randint(st, n_act)
+    k = tact[slot]
     j, st = _randint(st, n_gas)
     sk = lam * ts[k]
     sj = gs[j]
@@ -212,10 +225,10 @@ def _tracer_candidate(gv, gs, tu, ts, n_gas, n_tr, lam, bound, st):
     u, st = _uniform(st)
     if u * (sk + sj) >= gn:
         return -1, 0, 0.0, 0.0, 0.0, 0.0, st
-    return k, j, gx, gy, gz, gn, st
+    return slot, j, gx, gy, gz, gn, st
 
 
-@numba.njit(cache=True)
+@_kernel
 def _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w, time, mu_1pa0, st,
                     emit, n_ev, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost, vfactor):
     """Move tracer k to the contact point (exact time), apply Eq. (a1), record the event.
@@ -256,8 +269,8 @@ def _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w, time, mu_1pa0, 
     return s, st
 
 
-@numba.njit(cache=True)
-def rescale(gv, gs, tu, ts, tpos, tw, fs, ic):
+@_kernel
+def rescale(gv, gs, tu, ts, tpos, tw, fs, ic, tact):
     """Global velocity rescaling of the gas back to T_ref (the thermostat), tight bounds.
 
     Multiplying every velocity by one factor changes only the clock of a
@@ -316,17 +329,34 @@ def rescale(gv, gs, tu, ts, tpos, tw, fs, ic):
         fs[F_W] = 0.0
         fs[F_LAMBDA] = 1.0
         ic[I_RENORM] += 1
+    # The bound covers the active tracers only: a frozen tracer keeps its
+    # physical velocity while the gas cools, so against the rescaled gas it
+    # heats up by LAMBDA without end; counted in the bound it would drive the
+    # acceptance of every tracer candidate to zero (the run would stall).
     umax = 0.0
-    for k in range(ts.shape[0]):
+    for a in range(ic[I_ACTIVE]):
+        k = tact[a]
         if ts[k] > umax:
             umax = ts[k]
     fs[F_UMAX] = umax
 
 
-@numba.njit(cache=True)
-def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params,
+@_kernel
+def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, tfrz,
             max_events, max_gas, emit, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost):
-    """Exact merged-stream simulation until ``max_events`` tracer collisions or ``max_gas`` gas ones.
+    """Exact merged-stream simulation until ``max_events`` tracer collisions, ``max_gas``
+    gas ones, or no active tracer is left.
+
+    Tracers: only the ``ic[I_ACTIVE]`` tracers ``tact[:ic[I_ACTIVE]]`` collide.
+    With a quota Q = ``ic[I_QUOTA]`` > 0, a tracer is frozen (swap-removed from
+    the active list) once ``tcnt`` reaches Q, so each tracer's sequence is
+    selected by count, not by a common stopping time (which would favour a
+    running, hence long, last flight and bias completed flights short).
+    Test particles never act on the gas and share one majorant, so a uniform
+    choice among the active ones at candidate rate N_active Gamma_max is exact.
+    A frozen tracer's post-collision velocity in thermostat-frame (scaled)
+    units goes to ``tfrz``, from which it can resume (see
+    ``DSMCState.set_quota``): the gas is stationary in those units.
 
     ``params`` = [n pi sigma^2, n pi sigma_bar^2, (1+alpha)/2, mu (1+alpha0),
     rescale interval in gas collisions].  Returns the number of tracer
@@ -337,9 +367,10 @@ def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params,
     (one log) only at accepted collisions and before every change of R.
     """
     n_gas = gs.shape[0]
-    n_tr = ts.shape[0]
+    n_act = ic[I_ACTIVE]
+    quota = ic[I_QUOTA]
     rate_g_coef = n_gas * params[0]
-    rate_t_coef = n_tr * params[1]
+    rate_t_coef = n_act * params[1]
     half_1pa = params[2]
     mu_1pa0 = params[3]
     rescale_every = np.int64(params[4])
@@ -367,12 +398,14 @@ def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params,
     n_cand_t = 0
     n_pair_g = 0
     n_pair_t = 0
-    while n_ev < max_events and n_gas_coll < gas_stop:
+    active_time = fs[F_ACTIVE_TIME]
+    active_since = fs[F_ACTIVE_SINCE]
+    while n_ev < max_events and n_gas_coll < gas_stop and n_act > 0:
         if n_gas_coll >= next_rescale:
             next_rescale = n_gas_coll + rescale_every
             fs[F_UMAX] = umax
             fs[F_W] = w
-            rescale(gv, gs, tu, ts, tpos, tw, fs, ic)
+            rescale(gv, gs, tu, ts, tpos, tw, fs, ic, tact)
             lam = fs[F_LAMBDA]
             vmax = fs[F_VMAX]
             umax = fs[F_UMAX]
@@ -385,7 +418,7 @@ def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params,
             p_gas = r_gas / rate
         stop_gas = min(next_rescale, gas_stop)
         # hot loop: only the rejection path is inline; collisions are calls
-        while n_ev < max_events and n_gas_coll < stop_gas:
+        while n_ev < max_events and n_gas_coll < stop_gas and n_act > 0:
             if prod < _PROD_FLUSH:  # before it can underflow (rejections `continue`)
                 dt = -math.log(prod) / rate
                 w += dt * lam
@@ -419,26 +452,47 @@ def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params,
             else:
                 prod *= (u - p_gas) / (1.0 - p_gas)
                 n_cand_t += 1
-                k, j, gx, gy, gz, gn, st = _tracer_candidate(gv, gs, tu, ts, n_gas, n_tr, lam, bound, st)
-                if k < 0:
-                    n_pair_t += k + 2
+                slot, j, gx, gy, gz, gn, st = _tracer_candidate(gv, gs, tu, ts, tact, n_gas, n_act,
+                                                                lam, bound, st)
+                if slot < 0:
+                    n_pair_t += slot + 2
                     continue
                 n_pair_t += 1
                 dt = -math.log(prod) / rate
                 w += dt * lam
                 time += dt * time_factor
                 prod = 1.0
+                k = tact[slot]
                 s, st = _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w, time, mu_1pa0, st,
                                         emit, n_ev, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost,
                                         1.0 / time_factor)
                 n_ev += 1
-                if s > umax:
+                changed = s > umax
+                if changed:
                     umax = s
+                tcnt[k] += 1
+                if quota > 0 and tcnt[k] >= quota:
+                    f = lam / time_factor
+                    tfrz[k, 0] = tu[k, 0] * f
+                    tfrz[k, 1] = tu[k, 1] * f
+                    tfrz[k, 2] = tu[k, 2] * f
+                    active_time += n_act * (time - active_since)
+                    active_since = time
+                    n_act -= 1
+                    tact[slot] = tact[n_act]
+                    tact[n_act] = k
+                    rate_t_coef = n_act * params[1]
+                    changed = True
+                if changed:
                     bound = lam * umax + vmax
                     rate = r_gas + rate_t_coef * bound
                     p_gas = r_gas / rate
     # The candidates after the last collision are dropped: by memorylessness
     # the next call's stream starts afresh at the last collision time.
+    active_time += n_act * (time - active_since)
+    fs[F_ACTIVE_TIME] = active_time
+    fs[F_ACTIVE_SINCE] = time
+    ic[I_ACTIVE] = n_act
     rng[0] = st
     fs[F_LAMBDA] = lam
     fs[F_VMAX] = vmax
@@ -456,8 +510,8 @@ def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params,
     return n_ev
 
 
-@numba.njit(cache=True)
-def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, step,
+@_kernel
+def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, tfrz, step,
                     max_events, max_gas, emit, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost):
     """Time-stepped variant (for the convergence study only): steps of ``step`` (current units).
 
@@ -467,12 +521,10 @@ def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, step,
     ``max_events`` or ``max_gas`` is reached, or when the buffers are full
     (the rest of that step's tracer stream is then cut short, which by
     memorylessness only shortens the step for the tracers); returns the
-    number of events written.
+    number of events written.  Active tracers and the quota as in :func:`advance`.
     """
     n_gas = gs.shape[0]
-    n_tr = ts.shape[0]
     rate_g_coef = n_gas * params[0]
-    rate_t_coef = n_tr * params[1]
     half_1pa = params[2]
     mu_1pa0 = params[3]
     rescale_every = np.int64(params[4])
@@ -482,7 +534,8 @@ def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, step,
     cap = ev_tracer.shape[0]
     st = rng[0]
     n_ev = 0
-    while n_ev < max_events and ic[I_GAS] < gas_stop:
+    quota = ic[I_QUOTA]
+    while n_ev < max_events and ic[I_GAS] < gas_stop and ic[I_ACTIVE] > 0:
         lam = fs[F_LAMBDA]
         time0 = fs[F_TIME]
         w0 = fs[F_W]
@@ -517,6 +570,8 @@ def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, step,
         vfactor = math.sqrt(e2ref / fs[F_E2])
         umax = fs[F_UMAX]
         bound = lam * umax + vmax
+        n_act = ic[I_ACTIVE]
+        rate_t_coef = n_act * params[1]
         rate = rate_t_coef * bound
         elapsed = 0.0
         while n_ev < cap and rate > 0.0:  # tracer block against the frozen gas
@@ -526,33 +581,52 @@ def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, step,
                 break
             elapsed += dt
             ic[I_CAND_TR] += 1
-            k, j, gx, gy, gz, gn, st = _tracer_candidate(gv, gs, tu, ts, n_gas, n_tr, lam, bound, st)
-            if k < 0:
-                ic[I_PAIR_TR] += k + 2
+            slot, j, gx, gy, gz, gn, st = _tracer_candidate(gv, gs, tu, ts, tact, n_gas, n_act,
+                                                            lam, bound, st)
+            if slot < 0:
+                ic[I_PAIR_TR] += slot + 2
                 continue
             ic[I_PAIR_TR] += 1
+            k = tact[slot]
+            t_ev = time0 + elapsed / step * scaled
             s, st = _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w0 + elapsed * lam,
-                                    time0 + elapsed / step * scaled, mu_1pa0, st,
+                                    t_ev, mu_1pa0, st,
                                     emit, n_ev, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost, vfactor)
             n_ev += 1
             ic[I_TR] += 1
             if s > umax:
                 umax = s
-                bound = lam * umax + vmax
-                rate = rate_t_coef * bound
+            tcnt[k] += 1
+            if quota > 0 and tcnt[k] >= quota:
+                f = lam * vfactor
+                tfrz[k, 0] = tu[k, 0] * f
+                tfrz[k, 1] = tu[k, 1] * f
+                tfrz[k, 2] = tu[k, 2] * f
+                fs[F_ACTIVE_TIME] += n_act * (t_ev - fs[F_ACTIVE_SINCE])
+                fs[F_ACTIVE_SINCE] = t_ev
+                n_act -= 1
+                tact[slot] = tact[n_act]
+                tact[n_act] = k
+                rate_t_coef = n_act * params[1]
+            bound = lam * umax + vmax
+            rate = rate_t_coef * bound
         fs[F_UMAX] = umax
         fs[F_W] = w0 + step * lam
         fs[F_TIME] = time0 + scaled
+        fs[F_ACTIVE_TIME] += n_act * (fs[F_TIME] - fs[F_ACTIVE_SINCE])
+        fs[F_ACTIVE_SINCE] = fs[F_TIME]
+        ic[I_ACTIVE] = n_act
         if ic[I_GAS] >= ic[I_NEXT_RESCALE]:
             ic[I_NEXT_RESCALE] = ic[I_GAS] + rescale_every
-            rescale(gv, gs, tu, ts, tpos, tw, fs, ic)
+            rescale(gv, gs, tu, ts, tpos, tw, fs, ic, tact)
     rng[0] = st
     return n_ev
 
 
 @numba.njit(cache=True)
-def moments(gv, tu, lam):
-    """(sum |v|^2, sum |v|^4) of the gas and sum |V|^2 of the tracers (current units)."""
+def moments(gv, tu, lam, tact, n_act):
+    """(sum |v|^2, sum |v|^4) of the gas and sum |V|^2 of the active tracers ``tact[:n_act]``
+    (current units; frozen tracers keep their physical velocity while the gas cools)."""
     s2 = 0.0
     s4 = 0.0
     for i in range(gv.shape[0]):
@@ -560,6 +634,7 @@ def moments(gv, tu, lam):
         s2 += q
         s4 += q * q
     t2 = 0.0
-    for k in range(tu.shape[0]):
+    for a in range(n_act):
+        k = tact[a]
         t2 += tu[k, 0] ** 2 + tu[k, 1] ** 2 + tu[k, 2] ** 2
     return s2, s4, t2 * lam * lam

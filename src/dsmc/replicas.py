@@ -88,8 +88,10 @@ def run(params: DSMCParameters, tracer_collisions: int, replicas: int, seed: int
     from hcs_tracer.replicas import replica_seeds, run_replicas
 
     per = tracer_collisions // replicas
+    # every tracer counts exactly per // tracers collisions (see dsmc.simulation.simulate)
+    done = (per // params.tracers) * params.tracers
     results = run_replicas(_Task(params, per), replicas, seed, workers=workers,
-                           total=per * replicas, desc="dsmc", quiet=quiet, on_result=on_result)
+                           total=done * replicas, desc="dsmc", quiet=quiet, on_result=on_result)
     seeds = replica_seeds(seed, replicas)
     return [r[0] for r in results], [r[1] for r in results], seeds
 

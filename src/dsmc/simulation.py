@@ -175,7 +175,11 @@ class DSMCState:
     unwrapped positions (ell), valid at tracer_clock; tracer_clock (N_tr,):
     epoch-unit physical time of each tracer's last position update;
     fs, ic: scalar state and counters (index constants in dsmc._kernels);
-    rng: the generator state; params: the kernel's physical constants.
+    rng: the generator state; params: the kernel's physical constants;
+    tracer_active (N_tr,): permutation of the tracers whose first
+    ``ic[I_ACTIVE]`` entries are the ones still colliding; tracer_count (N_tr,):
+    collisions of each tracer since the quota ``ic[I_QUOTA]`` was set (a
+    tracer is frozen when it reaches the quota; 0 = no quota).
     """
 
     gas_velocity: np.ndarray
@@ -188,10 +192,64 @@ class DSMCState:
     ic: np.ndarray
     rng: np.ndarray
     params: np.ndarray = field(repr=False)
+    tracer_active: np.ndarray = field(repr=False, default=None)
+    tracer_count: np.ndarray = field(repr=False, default=None)
+    tracer_frozen_velocity: np.ndarray = field(repr=False, default=None)
+
+    def __post_init__(self):
+        nt = self.tracer_speed.shape[0]
+        if self.tracer_active is None:
+            self.tracer_active = np.arange(nt, dtype=np.int64)
+        if self.tracer_count is None:
+            self.tracer_count = np.zeros(nt, dtype=np.int64)
+        if self.tracer_frozen_velocity is None:
+            self.tracer_frozen_velocity = np.zeros((nt, 3))
 
     def arrays(self):
         return (self.gas_velocity, self.gas_speed, self.tracer_velocity, self.tracer_speed,
-                self.tracer_position, self.tracer_clock, self.fs, self.ic, self.rng, self.params)
+                self.tracer_position, self.tracer_clock, self.fs, self.ic, self.rng, self.params,
+                self.tracer_active, self.tracer_count, self.tracer_frozen_velocity)
+
+    def set_quota(self, quota: int) -> None:
+        """Reactivate every tracer, each to collect exactly ``quota`` more collisions (0: no limit).
+
+        Each tracer frozen by the previous quota resumes from its last collision
+        with the thermostat-frame velocity it had there, converted to the gas's current temperature: the gas is stationary in
+        those units, so the resumed sequence continues the frozen one exactly
+        in distribution, and every tracer's next flight starts at a collision
+        (not at a common time, which would select a length-biased flight).
+        Tracers still active keep their running flight: call this when every
+        tracer has reached the previous quota (``active_tracers == 0``) for
+        sequences that all start at a collision.
+        """
+        n_act = int(self.ic[K.I_ACTIVE])
+        if self.ic[K.I_QUOTA] > 0 and n_act < self.tracer_active.shape[0]:
+            frozen = self.tracer_active[n_act:]
+            lam = self.fs[K.F_LAMBDA]
+            time_factor = math.sqrt(self.fs[K.F_E2] / self.fs[K.F_E2REF])
+            v = self.tracer_frozen_velocity[frozen] * (time_factor / lam)
+            self.tracer_velocity[frozen] = v
+            self.tracer_speed[frozen] = np.sqrt((v ** 2).sum(axis=1))
+            # (a tracer-unit renormalisation during the freeze may have moved the
+            # frozen positions along their old flights; no path uses them: the
+            # next collision is the first counted one, the origin of the paths)
+            self.tracer_clock[frozen] = self.fs[K.F_W]
+            self.fs[K.F_UMAX] = self.tracer_speed.max()
+        self.tracer_active[:] = np.arange(self.tracer_active.shape[0])
+        self.tracer_count[:] = 0
+        self.ic[K.I_ACTIVE] = self.tracer_active.shape[0]
+        self.ic[K.I_QUOTA] = int(quota)
+        self.fs[K.F_ACTIVE_TIME] = 0.0
+        self.fs[K.F_ACTIVE_SINCE] = self.fs[K.F_TIME]
+
+    @property
+    def active_tracers(self) -> int:
+        return int(self.ic[K.I_ACTIVE])
+
+    @property
+    def tracer_exposure(self) -> float:
+        """Integral of the active tracer count over time (units 1/nu_M) since set_quota."""
+        return float(self.fs[K.F_ACTIVE_TIME]) * NU_MAXWELL
 
     @property
     def gas_collisions(self) -> int:
@@ -207,12 +265,15 @@ class DSMCState:
         return float(self.fs[K.F_TIME]) * NU_MAXWELL
 
     def moments(self, mass_ratio: float):
-        """(gas a2, T0/T) now: a2 = (3/5)<c^4>/<c^2>^2 - 1, T0/T = m0<V^2>/(m<v^2>) with m = 1."""
-        s2, s4, t2 = K.moments(self.gas_velocity, self.tracer_velocity, self.fs[K.F_LAMBDA])
+        """(gas a2, T0/T, active tracers) now: a2 = (3/5)<c^4>/<c^2>^2 - 1, T0/T =
+        m0<V^2>/(m<v^2>) with m = 1 over the active tracers (NaN if none)."""
+        n_act = self.active_tracers
+        s2, s4, t2 = K.moments(self.gas_velocity, self.tracer_velocity, self.fs[K.F_LAMBDA],
+                               self.tracer_active, n_act)
         n = self.gas_speed.shape[0]
-        nt = self.tracer_speed.shape[0]
         a2 = 0.6 * (s4 / n) / (s2 / n) ** 2 - 1.0
-        return a2, mass_ratio * (t2 / nt) / (s2 / n)
+        ratio = mass_ratio * (t2 / n_act) / (s2 / n) if n_act else float("nan")
+        return a2, ratio, float(n_act)
 
 
 def initial_state(params: DSMCParameters, seed: int) -> DSMCState:
@@ -233,10 +294,18 @@ def initial_state(params: DSMCParameters, seed: int) -> DSMCState:
     every = ng if params.dt == 0 else max(1, ng // 20)
     kparams = np.array([DENSITY * math.pi, DENSITY * math.pi * sigma_bar ** 2,
                         0.5 * (1.0 + params.alpha), mu * (1.0 + params.alpha0), float(every)])
-    st = DSMCState(gv, np.zeros(ng), tv, np.zeros(nt), np.zeros((nt, 3)), np.zeros(nt),
-                   fs, ic, rng, kparams)
+    # One row per particle (gas: v, |v| = 32 bytes; tracer: u, |u|, position, clock =
+    # 64 bytes): a candidate touches one cache line per particle instead of one per
+    # array.  The state's arrays are views into these rows.
+    gas_rows = np.zeros((ng, 4))
+    gas_rows[:, :3] = gv
+    tracer_rows = np.zeros((nt, 8))
+    tracer_rows[:, :3] = tv
+    st = DSMCState(gas_rows[:, :3], gas_rows[:, 3], tracer_rows[:, :3], tracer_rows[:, 3],
+                   tracer_rows[:, 4:7], tracer_rows[:, 7], fs, ic, rng, kparams)
+    st.set_quota(0)  # every tracer active (the bound below covers the active ones)
     st.fs[K.F_E2] = 1.0  # rescale() recomputes it; sets speeds, bounds and the next rescale
-    K.rescale(*st.arrays()[:8])
+    K.rescale(*st.arrays()[:8], st.tracer_active)
     st.ic[K.I_RESCALES] = 0
     st.ic[K.I_NEXT_RESCALE] = every
     return st
@@ -283,7 +352,9 @@ def _blocked_headroom(params: DSMCParameters) -> int:
 
 def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress=None,
              accumulator_options: dict | None = None):
-    """One replica: equilibrate, then count ``tracer_collisions`` tracer collisions.
+    """One replica: equilibrate, then count Q = ``tracer_collisions // tracers`` collisions
+    of every tracer (Q x tracers in all; a tracer that has its Q is frozen, so
+    no tracer's sequence is cut at a common time, see :func:`dsmc._kernels.advance`).
 
     Returns ``(accumulator, scalars)``: the analysis TracerAccumulator fed with
     every counted event, and a dict of run scalars (temperature_ratio and a2
@@ -323,45 +394,60 @@ def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress
         gas_samples.append(state.moments(params.mass_ratio))
     state.params[1] = tracer_rate
     thermalize_tracers(state, params)
-    # transient 2: gas and tracers, collisions per tracer
-    n_eq_tr = int(math.ceil(params.tracer_equilibration_per_tracer * params.tracers))
-    while state.tracer_collisions < n_eq_tr:
-        _run_kernel(state, params, buf, min(buf.events.tracer.shape[0] - headroom,
-                                            n_eq_tr - state.tracer_collisions), 1 << 62, False)
+    # transient 2: gas and tracers, the same number of collisions for every tracer
+    # (>= 1, so that every counted sequence starts at a collision, see set_quota)
+    state.set_quota(max(1, int(math.ceil(params.tracer_equilibration_per_tracer))))
+    while state.active_tracers > 0:
+        _run_kernel(state, params, buf, buf.events.tracer.shape[0] - headroom, 1 << 62, False)
+    quota = tracer_collisions // params.tracers
+    state.set_quota(quota)
     eq_samples = [state.moments(params.mass_ratio)]
     t_eq = _time.perf_counter()
     gas0, tr0, time0 = state.gas_collisions, state.tracer_collisions, state.time
     cand0 = state.ic.copy()
-
     samples = []
     counted = 0
-    while counted < tracer_collisions:
-        want = min(chunk, tracer_collisions - counted)
-        k = _run_kernel(state, params, buf, want, 1 << 62, True)
+    while state.active_tracers > 0:
+        k = _run_kernel(state, params, buf, chunk, 1 << 62, True)
         if k > buf.events.tracer.shape[0]:  # pragma: no cover - guarded by headroom
             raise RuntimeError("event buffer overflow in the blocked DSMC variant")
         ev = buf.events.head(k)
         ev.time[:] *= NU_MAXWELL
         acc.accumulate(ev)
         counted += k
-        samples.append(state.moments(params.mass_ratio))
+        samples.append(state.moments(params.mass_ratio) + (counted / params.tracers,))
         if progress is not None:
             progress(k)
     t_end = _time.perf_counter()
 
     samples = np.array(samples)
     half = len(samples) // 2
+    # T0/T is a time average: from the samples taken while every tracer was still
+    # active (the ones left at the end are those that collided least, the slow
+    # ones) and after the first E collisions per tracer (every tracer starts the
+    # counted run just after a collision, with a post-collision, i.e. fast-biased,
+    # velocity; E = the tracer transient, 10 max(1, m0/m)).
+    skip = min(params.tracer_equilibration_per_tracer, 0.25 * quota)
+    active = samples[:, 2] == params.tracers
+    full = samples[active & (samples[:, 3] >= skip)]
+    if len(full) < 2:
+        full = samples[active] if active.sum() >= 2 else samples[:1]
+    fhalf = len(full) // 2
+
+    def t_ratio(rows):
+        return float(rows[:, 1].mean()) if len(rows) else float("nan")
+
     elapsed = state.time - time0
     d_gas = state.gas_collisions - gas0
     d_tr = state.tracer_collisions - tr0
     dc = state.ic - cand0
     nu = 2.0 * d_gas / (params.gas_particles * elapsed)    # per gas particle, units nu_M
-    nu0 = d_tr / (params.tracers * elapsed)
+    nu0 = d_tr / state.tracer_exposure    # per active tracer
     wall = t_end - t_start
     scalars = {
-        "temperature_ratio": float(samples[:, 1].mean()),
-        "temperature_ratio_first_half": float(samples[:half, 1].mean()) if half else float("nan"),
-        "temperature_ratio_second_half": float(samples[half:, 1].mean()),
+        "temperature_ratio": t_ratio(full),
+        "temperature_ratio_first_half": t_ratio(full[:fhalf]),
+        "temperature_ratio_second_half": t_ratio(full[fhalf:]),
         "a2": float(samples[:, 0].mean()),
         "a2_first_half": float(samples[:half, 0].mean()) if half else float("nan"),
         "a2_second_half": float(samples[half:, 0].mean()),
@@ -373,6 +459,7 @@ def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress
         "collision_frequency_ratio": nu0 / nu,
         "gas_collisions": int(d_gas),
         "counted_tracer_collisions": int(d_tr),
+        "collisions_per_tracer": int(quota),
         "equilibration_gas_collisions": int(gas0),
         "equilibration_tracer_collisions": int(tr0),
         "elapsed_time": elapsed,

@@ -24,7 +24,9 @@ def add_parser(subparsers):
     add_point_arguments(p)
     add_run_arguments(p, default_collisions="1e7",
                       collisions_help="counted (post-equilibration) tracer collisions over all "
-                                      "replicas (default 1e7)")
+                                      "replicas (default 1e7); every tracer counts the same "
+                                      "number, N // (R x tracers), so the total done (reported) "
+                                      "can be slightly less")
     g = p.add_argument_group("simulation options")
     g.add_argument("--gas-particles", type=int, default=None, metavar="N",
                    help="gas particles per replica (default 20000)")
