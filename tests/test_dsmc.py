@@ -340,3 +340,35 @@ def test_every_tracer_counts_exactly_q_so_free_flights_are_unbiased():
     # a common-time start puts one time-stationary (slow-biased) v1 per tracer, -0.1 % at Q = 86
     vr, vr_se = ens.estimate("mean_velocity_ratio")
     assert 0 < vr_se < 5e-4 and abs(vr - 1.0) < 3 * vr_se, (vr, vr_se)
+
+
+def test_frozen_tracers_leave_the_speed_bound_so_the_active_ones_keep_colliding():
+    # A frozen tracer keeps its physical velocity while the gas cools, so relative to the
+    # rescaled gas it heats up by the rescale factor without end.  If its speed entered the
+    # tracer majorant, the acceptance of every tracer candidate would decay exponentially
+    # and the last active tracers would (practically) never reach their quota: a stall,
+    # first seen at alpha = 0.4.  Here the run gets a bounded gas budget, so a regression
+    # fails instead of hanging: 200 tracers x 400 collisions need ~8e5 gas collisions
+    # (nu0 = nu), plus the slowest tracer's tail; 3e6 is ample when the bound is right.
+    p = DSMCParameters(alpha=0.4, alpha0=0.4, gas_particles=2000, tracers=200, max_lag=8,
+                       msd_max_collisions=16)
+    st = initial_state(p, seed=3)
+    buf = _Buffers(1 << 12)
+    _run_kernel(st, p, buf, 1 << 62, 20 * p.gas_particles, False)
+    st.set_quota(400)
+    cand0, pair0 = st.ic[K.I_CAND_TR], st.ic[K.I_TR]
+    gas0 = st.gas_collisions
+    while st.active_tracers > 0 and st.gas_collisions - gas0 < 3_000_000:
+        _run_kernel(st, p, buf, 1 << 12, 3_000_000 - (st.gas_collisions - gas0), False)
+    assert st.active_tracers == 0, (st.active_tracers, st.gas_collisions - gas0)
+    assert np.all(st.tracer_count == 400)
+    assert st.ic[K.I_RESCALES] > 100  # the gas was rescaled (cooled) many times meanwhile
+    # every accepted tracer collision cost a bounded number of candidates (~5 for a
+    # Maxwellian-like gas; it grows without limit when frozen tracers inflate the bound)
+    per_collision = (st.ic[K.I_CAND_TR] - cand0) / (st.ic[K.I_TR] - pair0)
+    assert per_collision < 10, per_collision
+    # resuming: every tracer active again, velocities back at the gas temperature scale
+    st.set_quota(10)
+    assert st.active_tracers == 200
+    a2, t_ratio, _ = st.moments(1.0)
+    assert 0.5 < t_ratio < 2.0, t_ratio

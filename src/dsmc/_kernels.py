@@ -405,6 +405,7 @@ def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, tfrz,
             next_rescale = n_gas_coll + rescale_every
             fs[F_UMAX] = umax
             fs[F_W] = w
+            ic[I_ACTIVE] = n_act  # the new bound covers the tracers active now
             rescale(gv, gs, tu, ts, tpos, tw, fs, ic, tact)
             lam = fs[F_LAMBDA]
             vmax = fs[F_VMAX]
