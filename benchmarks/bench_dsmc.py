@@ -14,7 +14,7 @@ Figures (single process = one core unless stated):
   replica_collisions_per_s  gas + tracer collisions/s of a full replica (everything), and the
                             extra gas work of the count quota (gas collisions per counted
                             tracer collision against the stationary ratio N nu / (2 N_tr nu0))
-  time_to_se                wall seconds of `run_point` (all cores) to reach SE(c2/c1) <= 5e-4
+  time_to_se                wall seconds of `hcs_tracer.points.dsmc_point` (all cores) to reach SE(c2/c1) <= 5e-4
                             at alpha = alpha0 = 0.8, m0 = m, sigma0 = sigma, 10 replicas
 Appends one record to benchmarks/results/dsmc.json.  CPU time (process_time) is used for
 per-core rates, so other load on the machine inflates them less than wall time would.
@@ -131,18 +131,18 @@ def replica_rate(collisions):
 
 
 def time_to_se(target, quick):
-    """Wall time of the first run_point whose jackknife SE(c2/c1) <= target.
+    """Wall time of the first dsmc_point whose jackknife SE(c2/c1) <= target.
 
     Budgets grow by (SE/target)^2 x 1.2 from a first guess; the SE from 10
     replicas scatters by ~25%, so one pilot's extrapolation is not trusted.
     """
-    from dsmc.replicas import run_point
+    from hcs_tracer.points import dsmc_point
 
     budget = 2_000_000 if quick else 8_000_000
     tries = []
     for attempt in range(4):
         t = time.perf_counter()
-        out = run_point(0.8, 0.8, tracer_collisions=budget, replicas=10, seed=11 + attempt,
+        out = dsmc_point(0.8, 0.8, tracer_collisions=budget, replicas=10, seed=11 + attempt,
                         quiet=True)
         w = time.perf_counter() - t
         se = out["ratios_se"][0]

@@ -113,7 +113,7 @@ def _uptime():
 
 def _warm_up():
     """Load every Numba kernel once in this worker so no rung pays the compilation."""
-    from dsmc.replicas import run_point as dsmc_point
+    from hcs_tracer.points import dsmc_point
     from edmd import EDMDParameters
     from edmd.replicas import run_point as edmd_point
 
@@ -138,10 +138,10 @@ def run_one(task):
     c0, t0 = time.process_time(), time.perf_counter()
     try:
         if method == "dsmc":
-            from dsmc.replicas import run_point
-            out = run_point(ALPHA, ALPHA, pt["mass_ratio"], pt["size_ratio"],
-                            tracer_collisions=budget, replicas=REPLICAS, seed=seed, workers=1,
-                            quiet=True, **options)
+            from hcs_tracer.points import dsmc_point
+            out = dsmc_point(ALPHA, ALPHA, pt["mass_ratio"], pt["size_ratio"],
+                             tracer_collisions=budget, replicas=REPLICAS, seed=seed, workers=1,
+                             quiet=True, **options)
         else:
             from edmd import EDMDParameters
             from edmd.replicas import default_max_lag, run_point

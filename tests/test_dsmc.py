@@ -250,11 +250,11 @@ def test_hcs_gas_a2_and_collision_frequency():
 
 def test_table1_elastic_row_fast():
     """Visible row alpha = alpha0 = 1 of Table I: c2/c1, c3/c2 within 3 combined SE + 0.001."""
-    from dsmc.replicas import run_point
+    from hcs_tracer.points import dsmc_point
     from theory import TABLE1_COMPLETE_ROWS, TABLE1_SE_RESOLUTION
 
     row = [r for r in TABLE1_COMPLETE_ROWS if r["alpha"] == 1.0][0]
-    out = run_point(1.0, 1.0, 1.0, 1.0, tracer_collisions=2_400_000, replicas=4, seed=2024,
+    out = dsmc_point(1.0, 1.0, 1.0, 1.0, tracer_collisions=2_400_000, replicas=4, seed=2024,
                     workers=1, gas_particles=4000, tracers=4000, max_lag=16,
                     msd_max_collisions=32)
     for k in range(2):

@@ -8,14 +8,14 @@ import math
 
 import pytest
 
-from dsmc.replicas import run_point
+from hcs_tracer.points import dsmc_point
 from theory import TABLE1_COMPLETE_ROWS, TABLE1_SE_RESOLUTION
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("row", TABLE1_COMPLETE_ROWS, ids=lambda r: f"alpha={r['alpha']}")
 def test_complete_row(row):
-    out = run_point(row["alpha"], row["alpha0"], row["mass_ratio"], row["size_ratio"],
+    out = dsmc_point(row["alpha"], row["alpha0"], row["mass_ratio"], row["size_ratio"],
                     tracer_collisions=10_000_000, replicas=10, seed=77 + row["row"], quiet=True)
     for k in range(4):
         ours, se = out["ratios"][k], out["ratios_se"][k]

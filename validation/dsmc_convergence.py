@@ -35,10 +35,10 @@ QUANTITIES = (("c2/c1", lambda o: o["ratios"][0], lambda o: o["ratios_se"][0]),
 
 
 def run(alpha, n_gas, dt, collisions, replicas, seed, workers, tracers):
-    from dsmc.replicas import run_point
+    from hcs_tracer.points import dsmc_point
 
     t = time.perf_counter()
-    out = run_point(alpha, alpha, 1.0, 1.0, tracer_collisions=collisions, replicas=replicas,
+    out = dsmc_point(alpha, alpha, 1.0, 1.0, tracer_collisions=collisions, replicas=replicas,
                     seed=seed, workers=workers, quiet=True, gas_particles=n_gas, dt=dt,
                     tracers=tracers, max_lag=24, msd_max_collisions=48)
     row = {"alpha": alpha, "gas_particles": n_gas, "dt": dt, "replicas": replicas,

@@ -57,7 +57,7 @@ def main(argv=None):
 
     import theory
     from dsmc import DSMCParameters
-    from dsmc.replicas import run_point
+    from hcs_tracer.points import dsmc_point
     from theory import (TABLE1_COMPLETE_ROWS, TABLE1_OMEGA, TABLE1_PARAMETERS,
                         TABLE1_SE_RESOLUTION)
 
@@ -82,7 +82,7 @@ def main(argv=None):
     for i in rows:
         a, a0, m, s = (float(x) for x in TABLE1_PARAMETERS[i])
         t0 = time.perf_counter()
-        out = run_point(a, a0, m, s, tracer_collisions=coll, replicas=reps,
+        out = dsmc_point(a, a0, m, s, tracer_collisions=coll, replicas=reps,
                         seed=args.seed * 1000 + i, workers=args.workers, quiet=True,
                         gas_particles=n_gas)
         rec = {"row": i, "alpha": a, "alpha0": a0, "mass_ratio": m, "size_ratio": s,

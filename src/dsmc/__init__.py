@@ -13,7 +13,8 @@ free flights.  See :mod:`dsmc.simulation` for the model and the units.
 
 from .simulation import (UNITS, DSMCParameters, DSMCState, equilibration_collisions,
                          initial_state, simulate)
-from .replicas import default_max_lag, run, run_point
+from .replicas import ReplicaTask, default_max_lag, point_parameters, summarize
 
 __all__ = ["DSMCParameters", "DSMCState", "simulate", "initial_state", "UNITS",
-           "equilibration_collisions", "run", "run_point", "default_max_lag"]
+           "equilibration_collisions", "ReplicaTask", "point_parameters", "summarize",
+           "default_max_lag"]

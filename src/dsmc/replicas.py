@@ -1,17 +1,17 @@
-"""Independent DSMC replicas of one parameter point, combined with jackknife error bars.
+"""One parameter point as independent DSMC replicas: the options, the replica task, the summary.
 
-:func:`run_point` is what ``hcs-tracer dsmc`` and the validation scripts call:
-it chooses the analysis options from the point (K from the theory's Omega),
-splits the requested counted tracer collisions over the replicas, runs them in
-parallel processes through :func:`hcs_tracer.replicas.run_replicas` (same seed
-=> bit-identical results whatever the number of workers) and returns the
-JSON-ready summary.
+:func:`point_parameters` chooses the analysis options from the point (K from
+the theory's Omega) and the tracer count from the budget, :class:`ReplicaTask`
+runs one replica (picklable, for a process pool), and :func:`summarize`
+combines the replicas with jackknife error bars into the JSON-ready summary.
+Running the replicas in parallel processes, with progress and a run file, is
+the application's job: :func:`hcs_tracer.points.dsmc_point` (this package
+imports nothing from ``hcs_tracer``).
 """
 
 from __future__ import annotations
 
 import math
-import time as _time
 from dataclasses import replace
 
 import numpy as np
@@ -20,7 +20,8 @@ from analysis import ReplicaEnsemble
 
 from .simulation import UNITS, DSMCParameters, simulate
 
-__all__ = ["run_point", "run", "default_max_lag", "plan"]
+__all__ = ["point_parameters", "plan", "ReplicaTask", "counted_collisions", "summarize",
+           "default_max_lag"]
 
 # Largest number of tracers per replica chosen automatically.  10^5 fits in
 # well under 2 GB with K = 192 (the accumulator holds ~7 kB per tracer).
@@ -70,8 +71,8 @@ def plan(params: DSMCParameters, tracer_collisions: int, replicas: int, *,
     return params
 
 
-class _Task:
-    """One replica (picklable for the process pool)."""
+class ReplicaTask:
+    """One replica (picklable for a process pool): ``task(replica, seed, progress)``."""
 
     def __init__(self, params: DSMCParameters, per_replica: int):
         self.params = params
@@ -82,23 +83,19 @@ class _Task:
         return acc.finish(), scalars
 
 
-def run(params: DSMCParameters, tracer_collisions: int, replicas: int, seed: int, *,
-        workers=None, quiet=True, on_result=None):
-    """Run the replicas; returns (accumulators, scalars, seeds) in replica order."""
-    from hcs_tracer.replicas import replica_seeds, run_replicas
-
+def counted_collisions(params: DSMCParameters, tracer_collisions: int, replicas: int) -> int:
+    """Counted tracer collisions a run will do: every tracer counts per_replica // tracers."""
     per = tracer_collisions // replicas
-    # every tracer counts exactly per // tracers collisions (see dsmc.simulation.simulate)
-    done = (per // params.tracers) * params.tracers
-    results = run_replicas(_Task(params, per), replicas, seed, workers=workers,
-                           total=done * replicas, desc="dsmc", quiet=quiet, on_result=on_result)
-    seeds = replica_seeds(seed, replicas)
-    return [r[0] for r in results], [r[1] for r in results], seeds
+    return (per // params.tracers) * params.tracers * replicas
 
 
 def summarize(params: DSMCParameters, accs, scalars, *, seed, wall_seconds,
-              tracer_collisions_requested) -> dict:
-    """The JSON object of ``hcs-tracer dsmc --json``."""
+              tracer_collisions_requested, theory_record=None) -> dict:
+    """The JSON object of ``hcs-tracer dsmc --json``.
+
+    ``theory_record``: the closed forms of the same point (default
+    :func:`theory.summary`; the command line passes its own ``theory --json`` object).
+    """
     ens = ReplicaEnsemble(accs, scalars)
     d = ens.to_dict()
     total_coll = sum(s["gas_collisions"] + s["counted_tracer_collisions"]
@@ -128,30 +125,22 @@ def summarize(params: DSMCParameters, accs, scalars, *, seed, wall_seconds,
     out["tracer_collisions_total"] = int(sum(s["counted_tracer_collisions"]
                                              + s["equilibration_tracer_collisions"]
                                              for s in scalars))
-    out["theory"] = theory_record(params)
+    if theory_record is None:
+        import theory
+        theory_record = theory.summary(params.alpha, params.alpha0, params.mass_ratio,
+                                       params.size_ratio)
+    out["theory"] = theory_record
     return out
 
 
-def theory_record(params: DSMCParameters) -> dict:
-    """The ``hcs-tracer theory --json`` object of the same point (closed forms, kappa = 1)."""
-    point = (params.alpha, params.alpha0, params.mass_ratio, params.size_ratio)
-    try:
-        from hcs_tracer.cmd_theory import point_record
-    except ImportError:  # pragma: no cover - the CLI is part of the distribution
-        import theory
-        return theory.summary(*point)
-    return point_record(*point)
+def point_parameters(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_collisions,
+                     replicas, **options) -> DSMCParameters:
+    """The DSMCParameters of one point and budget.
 
-
-def run_point(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_collisions, replicas=10,
-              seed=1, workers=None, quiet=True, output=None, command=None, **options):
-    """Run one point; returns the summary dict (the ``--json`` object).
-
-    ``options`` are DSMCParameters fields (gas_particles, tracers, max_lag, ...);
-    max_lag defaults to :func:`default_max_lag`, msd_max_collisions to 2 K
-    (at most 256), tracers to an automatic choice (see :func:`plan`).
-    ``output``: path of an HDF5 run file (hcs_tracer.store) written as
-    replicas finish.
+    ``options`` are DSMCParameters fields (gas_particles, tracers, max_lag, ...;
+    None = default); max_lag defaults to :func:`default_max_lag`,
+    msd_max_collisions to 2 K (at most 256), tracers to an automatic choice
+    (see :func:`plan`).  Raises ValueError naming the parameter.
     """
     options = {k: v for k, v in options.items() if v is not None}
     tracers_given = "tracers" in options
@@ -162,22 +151,4 @@ def run_point(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_collision
     if "msd_max_collisions" not in options:
         options["msd_max_collisions"] = int(min(256, 2 * options["max_lag"]))
     params = DSMCParameters(alpha, alpha0, mass_ratio, size_ratio, **options)
-    params = plan(params, tracer_collisions, replicas, tracers_given=tracers_given)
-
-    from hcs_tracer.store import replica_store
-
-    def write(store, i, replica_seed, result):
-        store.add_replica(i, seed=replica_seed, accumulator=result[0], scalars=result[1])
-
-    t0 = _time.perf_counter()
-    with replica_store(output, method="dsmc", parameters=params.to_dict(), seed=seed,
-                       replicas=replicas, units=UNITS, command=command,
-                       write=write) as (store, on_result):
-        accs, scalars, _ = run(params, tracer_collisions, replicas, seed, workers=workers,
-                               quiet=quiet, on_result=on_result)
-        out = summarize(params, accs, scalars, seed=seed,
-                        wall_seconds=_time.perf_counter() - t0,
-                        tracer_collisions_requested=tracer_collisions)
-        if store is not None:
-            store.set_summary(out)
-    return out
+    return plan(params, tracer_collisions, replicas, tracers_given=tracers_given)

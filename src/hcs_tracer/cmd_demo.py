@@ -79,7 +79,7 @@ def run(args) -> int:
 
 def _dsmc_check(seed: int) -> None:
     """Measure the alpha = 0.8 row with DSMC and compare with the paper and Omega."""
-    from dsmc.replicas import run_point
+    from hcs_tracer.points import dsmc_point
 
     row = next(r for r in TABLE1_COMPLETE_ROWS
                if all(r[k] == v for k, v in DEMO_ROW.items()))
@@ -87,7 +87,7 @@ def _dsmc_check(seed: int) -> None:
           f"{DEMO_TRACER_COLLISIONS:.0e} tracer collisions, {DEMO_REPLICAS} replicas "
           f"(hcs-tracer dsmc --alpha {DEMO_ROW['alpha']} --tracer-collisions "
           f"{DEMO_TRACER_COLLISIONS:.0e} --replicas {DEMO_REPLICAS} --seed {seed})", flush=True)
-    out = run_point(**DEMO_ROW, tracer_collisions=DEMO_TRACER_COLLISIONS, replicas=DEMO_REPLICAS,
+    out = dsmc_point(**DEMO_ROW, tracer_collisions=DEMO_TRACER_COLLISIONS, replicas=DEMO_REPLICAS,
                     seed=seed, quiet=False)
     omega = out["theory"]["perseverance"]
     print(f"  {'':10s} {'DSMC (this run)':>17s} {'paper':>10s} {'Omega':>8s}")

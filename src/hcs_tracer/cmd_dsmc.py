@@ -48,7 +48,7 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
-    from dsmc.replicas import run_point
+    from hcs_tracer.points import dsmc_point
 
     from .store import json_default
 
@@ -60,7 +60,7 @@ def run(args) -> int:
         if v is not None and v <= 0 and name not in ("dt", "equilibration", "tracer_equilibration"):
             raise UsageError(f"--{name.replace('_', '-')} must be >= 1; got {v}")
     try:
-        out = run_point(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
+        out = dsmc_point(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
                         tracer_collisions=parse_count(args.tracer_collisions), replicas=args.replicas,
                         seed=args.seed, workers=args.workers, quiet=args.quiet,
                         output=args.output, command=" ".join(["hcs-tracer"] + sys.argv[1:]),
