@@ -239,6 +239,9 @@ def parse_args(argv=None):
     p.add_argument("--output", type=Path, default=None,
                    help="output stem (default validation/results/edmd_vs_dsmc[_quick])")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--reuse-edmd", type=Path, default=None, metavar="RESULTS.json",
+                   help="take the EDMD values from an earlier run's JSON (same EDMD options "
+                        "required) and run only the DSMC side, e.g. after a DSMC change")
     args = p.parse_args(argv)
     quick = args.quick
     if args.density is None:
@@ -321,7 +324,35 @@ def plan(args):
                    f"collisions x {args.replicas} replicas")
 
 
+# The options that fix the EDMD side of the comparison (--reuse-edmd checks them).
+EDMD_OPTIONS = ("density", "replicas", "tracer_collisions", "max_lag", "tracer_fraction",
+                "transient", "tc", "box_fraction", "max_particles", "min_particles", "seed")
+
+
+def reused_edmd(args):
+    """{(case label, density): (EDMD values as ensemble_values gives them, system row)}."""
+    old = json.loads(Path(args.reuse_edmd).read_text())
+    opts = old["options"]
+    differ = [k for k in EDMD_OPTIONS if opts.get(k) != getattr(args, k)]
+    if [list(map(float, c)) for c in opts["cases"]] != [list(map(float, c)) for c in args.cases]:
+        differ.append("cases")
+    if differ:
+        raise ValueError(f"--reuse-edmd {args.reuse_edmd}: its EDMD options differ in "
+                         f"{', '.join(differ)}; run with the same options or without reuse")
+    out = {}
+    for system in old["edmd_systems"]:
+        key = (system["case"], float(system["density"]))
+        values = {p["quantity"]: (p["edmd"], p["edmd_se"]) for p in old["edmd_per_density"]
+                  if p["case"] == key[0] and float(p["density"]) == key[1]}
+        values["tracer_collisions"] = system["tracer_collisions_per_replica"] * opts["replicas"]
+        out[key] = (values, system)
+    return out, old["header"]
+
+
 def run(args):
+    reused = None
+    if args.reuse_edmd is not None:
+        reused, _ = reused_edmd(args)
     warm_up()
     rows = []           # one per (case, quantity)
     per_density = []    # one per (case, density, quantity): the raw EDMD values
@@ -343,6 +374,11 @@ def run(args):
 
         edmd_by_n = []
         for idn, n in enumerate(args.density):
+            if reused is not None:
+                values, system = reused[(label, n)]
+                edmd_by_n.append(values)
+                setups.append(system)
+                continue
             n_part, box, box_ell, box_lc = edmd_particles(
                 case[0], n, args.box_fraction, args.max_particles, args.min_particles)
             ep = edmd_parameters(case, n, n_part, args)
@@ -528,8 +564,10 @@ def figure(rows, per_density, path, args):
 def main(argv=None) -> int:
     try:
         args = parse_args(argv)
+        if args.reuse_edmd is not None:
+            reused_edmd(args)
         plan(args)
-    except ValueError as exc:
+    except (ValueError, OSError, KeyError) as exc:
         print(f"edmd_vs_dsmc: {exc}", file=sys.stderr)
         return 2
     t_start = time.perf_counter()
@@ -539,6 +577,9 @@ def main(argv=None) -> int:
     header = (f"hcs-tracer {__version__}, {_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M} UTC, "
               f"seed {args.seed}, command `{' '.join(sys.argv)}`, {platform.node()} "
               f"({os.cpu_count()} cores, load average {load[0]:.1f} at the end), wall {wall:.0f} s")
+    if args.reuse_edmd is not None:
+        header += (f". EDMD values reused from `{args.reuse_edmd}` (its run: "
+                   f"{reused_edmd(args)[1]}); only the DSMC side was run now")
     print_table(rows, args)
     args.output.parent.mkdir(parents=True, exist_ok=True)
     stem = args.output
