@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/bench_analysis.py            # K=64, 1e4 tracers, 1e7 events
     .venv/bin/python benchmarks/bench_analysis.py --quick    # smaller, for a smoke run
+    .venv/bin/python benchmarks/bench_analysis.py --repeat 3 # keep the fastest of 3 runs a case
 
 Synthetic events: every row picks a tracer at random (as a simulator's
 collisions do), Gaussian free paths, exponential free times, random velocities.
@@ -9,6 +10,9 @@ One chunk is generated and fed repeatedly (times shifted so that every tracer's
 rows stay in time order), so generation does not enter the timing.  Rates are
 given per wall second and per CPU second of this process (time.process_time):
 the machine is shared, and the CPU-time rate is the steadier figure.
+Also measured: the whole-chunk check alone (check_ns_per_event) and the
+super-block sums alone on a buffer in L1 (superblock_ns_per_event, the cost per
+event of the pair and window sums without cache misses).
 Appends the figures to benchmarks/results/analysis.json.
 """
 
@@ -23,6 +27,7 @@ import sys
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from analysis import CollisionEvents, TracerAccumulator
@@ -51,6 +56,30 @@ def synthetic_chunk(rng, n_tracers, n_events):
                            rng.normal(size=(n_events, 3))), float(time_.max()) + 1.0
 
 
+def superblock_cost(max_lag, grid, capacity, reps=2000):
+    """CPU ns per event of the super-block sums alone (buffer in L1), min of 3."""
+    B = _kernels.SUPERBLOCK
+    ring = np.random.default_rng(0).normal(size=(1, capacity, 3)).cumsum(axis=1)
+    lag = np.zeros(max_lag)
+    win = np.zeros(grid.size)
+    scratch = _kernels.new_scratch(capacity, max_lag, grid.size)
+    _superblock_loop(ring, 10 * B, grid, lag, win, scratch, 1)
+    best = np.inf
+    for _ in range(3):
+        c0 = time.process_time()
+        _superblock_loop(ring, 10 * B, grid, lag, win, scratch, reps)
+        best = min(best, time.process_time() - c0)
+    return 1e9 * best / (reps * B)
+
+
+@numba.njit
+def _superblock_loop(ring, s0, grid, lag, win, scratch, reps):
+    PX, PY, PZ, RX, RY, RZ, acc, tree = scratch
+    for _ in range(reps):
+        _kernels.superblock_sums(ring, 0, s0, _kernels.SUPERBLOCK, grid, lag, win,
+                                 PX, PY, PZ, RX, RY, RZ, acc, tree)
+
+
 def run(n_tracers, max_lag, msd_max, n_events, chunk, seed=1):
     rng = np.random.default_rng(seed)
     ev, span = synthetic_chunk(rng, n_tracers, chunk)
@@ -66,25 +95,23 @@ def run(n_tracers, max_lag, msd_max, n_events, chunk, seed=1):
         acc.accumulate(e)
     elapsed = time.perf_counter() - t0
     cpu = time.process_time() - c0
-    # where the time goes, on one chunk: checking and sorting it by tracer (sort_rows)
+    # where the time goes: the whole-chunk check (check_rows, on one chunk) and the
+    # super-block pair and window sums (superblock_sums on a buffer in L1, once per event)
     e = shifted[0].as_contiguous()
-    piece = max(acc.SORT_PIECE, acc.SORT_ROWS_PER_TRACER * n_tracers)
-    start, fill, latest, packed = acc._workspace(min(chunk, piece))
-    latest[:] = -np.inf
-    t1 = time.perf_counter()
-    for a in range(0, chunk, piece):
-        _kernels.sort_rows(e.tracer, e.time, e.position, e.v_pre, e.v_post, a,
-                           min(chunk, a + piece), latest, start, fill, packed)
-    t2 = time.perf_counter()
+    latest = np.full(n_tracers, -np.inf)
+    c1 = time.process_time()
+    _kernels.check_rows(e.tracer, e.time, e.position, e.v_pre, e.v_post, latest)
+    check_ns = 1e9 * (time.process_time() - c1) / chunk
+    superblock_ns = superblock_cost(max_lag, acc.msd_grid, acc._ring.shape[1])
     total = rounds * chunk
     return dict(n_tracers=n_tracers, max_lag=max_lag, msd_max_collisions=msd_max,
                 msd_grid_points=int(acc.msd_grid.size), events=total, chunk=chunk,
                 seconds=round(elapsed, 4), cpu_seconds=round(cpu, 4),
                 events_per_second=round(total / elapsed),
                 events_per_cpu_second=round(total / cpu),
-                sort_fraction=round((t2 - t1) * rounds / elapsed, 3),
+                check_ns_per_event=round(check_ns, 1),
+                superblock_ns_per_event=round(superblock_ns, 1),
                 memory_bytes=acc.memory_bytes,
-                workspace_bytes=int(sum(w.nbytes for w in acc._work)),
                 memory_bytes_per_tracer=round(acc.memory_bytes / n_tracers))
 
 
@@ -92,6 +119,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
     p.add_argument("--no-save", action="store_true", help="do not append to results/analysis.json")
+    p.add_argument("--repeat", type=int, default=1,
+                   help="run every case this many times and keep the fastest (shared machine)")
     args = p.parse_args(argv)
     n = 10**6 if args.quick else 10**7
     cases = [
@@ -99,21 +128,27 @@ def main(argv=None):
         dict(n_tracers=10**4, max_lag=64, msd_max=64, n_events=n, chunk=10**6),
         dict(n_tracers=10**4, max_lag=64, msd_max=64, n_events=n, chunk=10**5),
         dict(n_tracers=10**4, max_lag=64, msd_max=256, n_events=n, chunk=10**6),
-        # package defaults at the paper's scale
-        dict(n_tracers=10**5, max_lag=192, msd_max=256, n_events=n, chunk=10**6),
+        # package defaults at the paper's scale; 3 n events, so that every tracer completes
+        # super-blocks of 128 collisions (with n = 1e7, 100 per tracer would complete none)
+        dict(n_tracers=10**5, max_lag=192, msd_max=256, n_events=3 * n, chunk=10**6),
+        # ... in DSMC's chunks (1 << 15 events: a third of a row per tracer)
+        dict(n_tracers=10**5, max_lag=192, msd_max=256, n_events=3 * n, chunk=1 << 15),
     ]
     load = os.getloadavg()
     rows = []
     for case in cases:
-        r = run(**case)
+        runs = [run(**case) for _ in range(args.repeat)]
+        r = max(runs, key=lambda x: x["events_per_cpu_second"])
+        r["repeats"] = args.repeat
+        r["events_per_cpu_second_all"] = [x["events_per_cpu_second"] for x in runs]
         rows.append(r)
         print(f"tracers={r['n_tracers']:>7} K={r['max_lag']:>4} N_max={r['msd_max_collisions']:>4} "
               f"chunk={r['chunk']:>8}: {r['events_per_second'] / 1e6:7.2f} M events/s wall, "
               f"{r['events_per_cpu_second'] / 1e6:7.2f} M events/CPU-s "
-              f"(check+sort {r['sort_fraction']:.0%}), "
+              f"(check {r['check_ns_per_event']:.1f} ns, super-blocks {r['superblock_ns_per_event']:.1f} ns"
+              f" per event), "
               f"state {r['memory_bytes'] / 2**20:8.1f} MiB "
-              f"({r['memory_bytes_per_tracer']} B/tracer), "
-              f"work {r['workspace_bytes'] / 2**20:5.1f} MiB", flush=True)
+              f"({r['memory_bytes_per_tracer']} B/tracer)", flush=True)
     record = dict(date=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
                   command=" ".join([Path(sys.executable).name, *sys.argv]),
                   machine=f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus",

@@ -148,6 +148,102 @@ def test_streaming_equals_brute_force(small):
     np.testing.assert_allclose(dens * np.diff(edges) * acc.n_free_paths, ref["hist"], **close)
 
 
+# Long histories: several super-blocks (B = 128 collisions) per tracer, K and N_max above B,
+# a discard above B, and tracers just below, at and just above the super-block boundaries.
+LONG_OPTS = [
+    dict(max_lag=64, msd_max_collisions=64),
+    dict(max_lag=130, msd_max_collisions=256, discard=129, msd_times=log_time_grid(0.5, 300.0, 6),
+         free_path_bins=np.linspace(0, 6, 25), free_time_bins=np.linspace(0, 5, 11)),
+    dict(max_lag=192, msd_max_collisions=200, msd_grid=np.array([1, 7, 50, 127, 128, 129, 200]),
+         discard=3, free_path_bins=np.sort(np.random.default_rng(5).uniform(0.01, 10, 40))),
+]
+
+
+@pytest.fixture(scope="module")
+def long_events():
+    rng = np.random.default_rng(20261215)
+    counts = np.array([0, 3, 64, 127, 128, 129, 130, 256, 257, 258, 400, 700, 1100])
+    nt = counts.size
+    return nt, random_events(rng, nt, counts), counts
+
+
+@pytest.mark.parametrize("opts", LONG_OPTS)
+def test_superblocks_equal_brute_force(long_events, opts):
+    """The super-block pair and window sums (doubled history, wrap at the block boundary,
+    tracers with fewer than K or E collisions) against the brute force."""
+    nt, ev, counts = long_events
+    acc = TracerAccumulator(nt, **opts)
+    for chunk in split(ev, [1, 2, 500, 501, 3000]):
+        acc.accumulate(chunk)
+    K = opts["max_lag"]
+    grid = opts.get("msd_grid", acc.msd_grid)
+    times = opts.get("msd_times", np.zeros(0))
+    ref = brute_force(ev, nt, K, grid, opts.get("discard", 0), times, acc.free_path_bins)
+    close = dict(rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(acc.pair_counts, ref["pairs"])
+    np.testing.assert_allclose(acc.dot_products, ref["dots"], **close)
+    np.testing.assert_allclose(acc.msd_window[1], ref["msd_window"], **close)
+    np.testing.assert_array_equal(acc.msd_window_counts,
+                                  [sum(max(0, c - opts.get("discard", 0) - N) for c in counts)
+                                   for N in grid])
+    for name, key in (("mean_free_path", "r"), ("mean_square_free_path", "r2"),
+                      ("mean_free_time", "tau"), ("mean_cos_theta", "cos"),
+                      ("mean_persistence_ratio", "omega"), ("velocity_ratio", "v12"),
+                      ("mean_velocity_ratio", "v1v2")):
+        np.testing.assert_allclose(getattr(acc, name), ref[key], err_msg=name, **close)
+    assert acc.n_free_paths == ref["n_paths"] and acc.n_collisions == ref["n_coll"]
+    if times.size:
+        tg, r2t, n_t, tcounts = acc.msd_time
+        np.testing.assert_array_equal(tcounts, ref["time_counts"])
+        np.testing.assert_allclose(r2t, ref["msd_time"], **close)
+        np.testing.assert_allclose(n_t, ref["n_time"], **close)
+    edges, dens = acc.free_path_distribution
+    np.testing.assert_allclose(dens * np.diff(edges) * acc.n_free_paths, ref["hist"], **close)
+
+
+@pytest.mark.parametrize("opts", LONG_OPTS)
+def test_superblocks_are_independent_of_chunking_and_reads(long_events, opts):
+    nt, ev, _ = long_events
+    whole = TracerAccumulator(nt, **opts).accumulate(ev).totals()
+    for cuts in ([1], list(range(1, len(ev), 37)), list(range(1, len(ev), 977))):
+        acc = TracerAccumulator(nt, **opts)
+        for chunk in split(ev, cuts):
+            acc.accumulate(chunk)
+            acc.totals()   # reading sums the unfinished super-blocks: must change nothing
+        for key, value in acc.totals().items():
+            np.testing.assert_array_equal(value, whole[key], err_msg=key)
+
+
+def test_fast_check_finds_the_first_bad_row_of_the_reference_check():
+    from analysis import _kernels
+    rng = np.random.default_rng(9)
+    ev = random_events(rng, 5, np.array([30, 40, 1, 25, 60]))
+    last = np.full(5, -np.inf)
+    for trial in range(60):
+        f = {k: getattr(ev, k).copy() for k in ("tracer", "time", "position", "v_pre", "v_post")}
+        for _ in range(rng.integers(1, 4)):
+            row = rng.integers(len(ev))
+            kind = rng.integers(7)
+            if kind == 0:
+                f["tracer"][row] = rng.choice([-1, 5, 99])
+            elif kind == 1:
+                f["time"][row] = rng.choice([np.nan, np.inf, -np.inf, -5.0])
+            elif kind == 2:
+                f["position"][row, rng.integers(3)] = rng.choice([np.nan, np.inf])
+            elif kind == 3:
+                f["v_pre"][row, rng.integers(3)] = np.nan
+            elif kind == 4:
+                f["v_post"][row] = 0.0
+            elif kind == 5:
+                f["v_pre"][row] = 1e-200   # underflows to |v|^2 = 0
+            else:
+                f["time"][row] -= 3.0
+        latest = last.copy()
+        bad = _kernels.check_rows(*f.values(), latest)
+        code, row = _kernels.validate_chunk(*f.values(), 5, last)
+        assert bad == row, (trial, bad, row, code)
+
+
 def test_chunking_gives_identical_sums(small):
     nt, ev = small
     whole = TracerAccumulator(nt, **OPTS).accumulate(ev).totals()
@@ -159,37 +255,43 @@ def test_chunking_gives_identical_sums(small):
             np.testing.assert_array_equal(value, whole[key], err_msg=key)
 
 
-def test_sorted_pieces_and_interleaving_give_identical_sums(small):
-    # accumulate() folds a chunk in tracer by tracer (stable counting sort of pieces of
-    # it): neither the piece size nor the interleaving of the tracers may change a bit
+def test_interleaving_gives_identical_sums(small):
+    # every per-tracer sum is updated in the tracer's own order: neither the interleaving of
+    # the tracers nor runs of one tracer's rows may change a bit
     nt, ev = small
     whole = TracerAccumulator(nt, **OPTS).accumulate(ev).totals()
     by_tracer = np.argsort(ev.tracer, kind="stable")
     reverse = np.argsort(-ev.tracer, kind="stable")
-    for order, piece in ((None, 7), (None, 1), (by_tracer, 1 << 18), (reverse, 5)):
-        e = ev if order is None else CollisionEvents(ev.tracer[order], ev.time[order],
-                                                     ev.position[order], ev.v_pre[order],
-                                                     ev.v_post[order])
+    for order, cuts in ((by_tracer, [1]), (reverse, [5, 200]), (by_tracer, list(range(1, len(ev), 7)))):
+        e = CollisionEvents(ev.tracer[order], ev.time[order], ev.position[order], ev.v_pre[order],
+                            ev.v_post[order])
         acc = TracerAccumulator(nt, **OPTS)
-        acc.SORT_PIECE, acc.SORT_ROWS_PER_TRACER = piece, 0
-        for key, value in acc.accumulate(e).totals().items():
-            np.testing.assert_array_equal(value, whole[key], err_msg=f"{key}, piece {piece}")
+        for chunk in split(e, cuts):
+            acc.accumulate(chunk)
+        for key, value in acc.totals().items():
+            np.testing.assert_array_equal(value, whole[key], err_msg=key)
 
 
-def test_bad_row_in_a_later_piece_changes_nothing(small):
+def test_bad_row_late_in_a_chunk_changes_nothing(small):
     nt, ev = small
     acc = TracerAccumulator(nt, **OPTS)
-    acc.SORT_PIECE, acc.SORT_ROWS_PER_TRACER = 16, 0
     acc.accumulate(split(ev, [100])[0])
     before = {k: np.copy(v) for k, v in acc.totals().items()}
     rest = split(ev, [100])[1]
-    bad_position = rest.position.copy()
-    bad_position[-1, 1] = np.nan
-    with pytest.raises(ValueError, match=f"chunk row {len(rest) - 1} .*position is not finite"):
-        acc.accumulate(CollisionEvents(rest.tracer, rest.time, bad_position, rest.v_pre,
-                                       rest.v_post))
-    for key, value in acc.totals().items():
-        np.testing.assert_array_equal(value, before[key], err_msg=key)
+    for bad_row, field in ((len(rest) - 1, "position"), (len(rest) // 2, "time")):
+        bad = {f: getattr(rest, f).copy() for f in ("tracer", "time", "position", "v_pre", "v_post")}
+        if field == "position":
+            bad["position"][bad_row, 1] = np.nan
+            match = f"chunk row {bad_row} .*position is not finite"
+        else:
+            # goes back before this tracer's previous row (in this chunk or the last one)
+            bad["time"][bad_row] = -1.0
+            match = f"chunk row {bad_row} .*goes backwards"
+        with pytest.raises(ValueError, match=match):
+            acc.accumulate(CollisionEvents(**bad))
+        for key, value in acc.totals().items():
+            np.testing.assert_array_equal(value, before[key], err_msg=key)
+    # the refused chunks left no trace (the per-tracer last times included)
     whole = TracerAccumulator(nt, **OPTS).accumulate(ev).totals()
     for key, value in acc.accumulate(rest).totals().items():
         np.testing.assert_array_equal(value, whole[key], err_msg=key)

@@ -1,40 +1,46 @@
 """Numba kernels of the streaming tracer accumulator (private; see accumulator.py).
 
-State layout (one row per tracer):
+State layout (one row per tracer ``t``; B = SUPERBLOCK = 128, hm = max(K, N_max)):
 
-``ring[t, C, 3]``
-    positions of the last ``C = max(K, N_max) + B`` counted collisions of
-    tracer ``t``; collision ``j`` of the tracer (0 = first counted) lives in
-    slot ``j mod C`` (``slot_of[t]`` is the next slot).
+``hot[t, :]`` (float64, 16 columns = 128 bytes, one aligned pair of cache lines)
+    everything a row of the tracer reads or writes: ``H_SEEN`` (rows seen, int64
+    through the int view ``hoti``), ``H_LAST`` (time of its last row),
+    ``H_ORIGIN`` (time of its first counted collision), ``H_NEXT`` (next MSD(t)
+    grid point, int64), and the 11 scalar sums ``hot[t, H_SUMS + S_*]``.
+``ring[t, hm + B, 3]``
+    a linear buffer of positions: collision ``j`` (0 = first counted) of the
+    current super-block ``s0 = j - j % B`` is in slot ``hm + j % B``, the hm
+    collisions before ``s0`` in slots 0..hm-1 (shifted down when a super-block
+    is complete), so the previous position is always in the slot before.
 ``lag_sums[t, k-1]``
     sum over the tracer's pairs (r_i, r_{i+k-1}), k = 1..K, of r_i . r_{i+k-1}.
 ``window_sums[t, g]``
     sum over the tracer's windows of |R_N|^2, N = msd_grid[g].
-``sums[t, :]``
-    the per-tracer scalar sums, columns named below.
 
-A chunk is folded in tracer by tracer: sort_rows orders (pieces of) it by
-tracer with a stable counting sort, checking every row on the way, and
-process_sorted then takes each tracer's rows in their time order while the
-tracer's counters, sums and ring stay in L1.  Nothing is written to the state
-before the whole chunk has been checked, so a bad chunk changes nothing.  Per
-event only the cheap statistics are updated (velocities, |r|, tau, histograms,
-MSD(t)); the O(K + G) pair and window sums are computed in *super-blocks*:
-whenever a tracer completes B = SUPERBLOCK counted collisions (j = B-1, 2B-1,
-...), the pairs and windows that END at those B collisions are summed from the
-ring in one vectorised pass and added to the tracer's sums.  The super-blocks
+A chunk is first checked as a whole (``check_rows``: nothing is written before
+every row is known to be valid), then folded in row by row (``fold_rows``).
+Per event only the cheap statistics are updated (velocities, |r|, tau,
+histograms, MSD(t)); the O(K + G) pair and window sums are computed in
+*super-blocks*: whenever a tracer completes B counted collisions, the pairs and
+windows that END at those B collisions are summed from its buffer in one
+vectorised pass (``superblock_sums``) and added to its sums.  The super-blocks
 are fixed by the tracer's collision index, not by chunk boundaries, and an
 unfinished super-block is summed on the fly (without touching the state) when
-totals are read.  Per tracer every operation and its order are therefore
-independent of how the events were chunked, interleaved or sorted, and totals
-are reductions over tracers in index order: any chunking gives bit-identical
-results.
+totals are read.  Every per-tracer sum is therefore updated by the same
+operations in the same order whatever the chunking or the interleaving of the
+tracers, and totals are reductions over tracers in index order: any chunking
+gives bit-identical results.  No kernel uses ``reassoc`` fast-math: every
+reduction's order is written out (the lag sums in explicit 8-wide vectors of
+fused multiply-adds, ``_lag_quads``; the window sums by a fixed halving tree),
+``contract`` is used in the super-block only, and the results are the same bits
+whether LLVM targets AVX-512 or AVX2 (checked).
 
 Speed notes (measured): no array views, calls with array arguments or
 numba-inlined helpers inside the per-event loop (each costs NRT reference
 counting per event, ~20x the arithmetic); histogram increments rotate over
 HIST_COPIES copies (consecutive events often hit the same bin, and the CPU
-mispredicts such store->load dependences).
+mispredicts such store->load dependences); the per-tracer state of the row
+PREFETCH rows ahead is prefetched (rows of random tracers miss the caches).
 """
 
 from __future__ import annotations
@@ -42,7 +48,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 from llvmlite import ir
-from numba.core import types
+from numba.core import cgutils, types
 from numba.extending import intrinsic
 
 
@@ -57,7 +63,132 @@ def _float_bits(typingctx, x):
     return sig, codegen
 
 
-# Columns of the per-tracer scalar sums.
+@intrinsic
+def _prefetch(typingctx, arr, i, j):
+    """Cache hint (with intent to write) for the element arr[i, j] of a 2-d array; no effect on
+    results.  Indices must be in range (no wrap-around)."""
+    if not (isinstance(arr, types.Array) and arr.ndim == 2):
+        return None
+    sig = types.void(arr, i, j)
+
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        idx = [context.cast(builder, args[1], signature.args[1], types.intp),
+               context.cast(builder, args[2], signature.args[2], types.intp)]
+        ptr = cgutils.get_item_pointer2(context, builder, ary.data,
+                                        cgutils.unpack_tuple(builder, ary.shape),
+                                        cgutils.unpack_tuple(builder, ary.strides),
+                                        aryty.layout, idx, wraparound=False, boundscheck=False)
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
+        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 1), ir.Constant(i32, 3),
+                          ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+VECTOR = 8        # doubles per explicit vector of the lag kernel (zmm with AVX-512, else split)
+
+
+def _lag_codegen(group):
+    """LLVM IR of acc[m] += sum over the rows y of `group` consecutive collisions of
+    r_y . R_{y+m}, m = 0..nlag-1 in <VECTOR x double> steps, for n groups of rows."""
+
+    def codegen(context, builder, signature, args):
+        f64 = ir.DoubleType()
+        i64 = ir.IntType(64)
+        i32 = ir.IntType(32)
+        vty = ir.VectorType(f64, VECTOR)
+        ptrs = [context.make_array(signature.args[k])(context, builder, args[k]).data
+                for k in range(4)]
+        ngroups = context.cast(builder, args[4], signature.args[4], types.int64)
+        nlag = context.cast(builder, args[5], signature.args[5], types.int64)
+        fma = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(vty, [vty, vty, vty]), f"llvm.fma.v{VECTOR}f64")
+        fn = builder.function
+        # let the x86 backend keep 512-bit vectors (it prefers 256-bit ones otherwise); a
+        # speed hint only: without it the vectors are split, with the same results
+        try:
+            fn.attributes.add('"min-legal-vector-width"="512"')
+        except ValueError:
+            try:  # llvmlite validates attribute names against a fixed list
+                set.add(fn.attributes, '"min-legal-vector-width"="512"')
+            except Exception:  # noqa: BLE001 - a future llvmlite: do without the hint
+                pass
+        pre = builder.block
+        loop_y = fn.append_basic_block("lag.y")
+        loop_m = fn.append_basic_block("lag.m")
+        next_y = fn.append_basic_block("lag.y.next")
+        done = fn.append_basic_block("lag.done")
+        zero = ir.Constant(i64, 0)
+        builder.cbranch(builder.icmp_signed(">", ngroups, zero), loop_y, done)
+        builder.position_at_end(loop_y)
+        y = builder.phi(i64)
+        y.add_incoming(zero, pre)
+        first = builder.mul(y, ir.Constant(i64, group))
+        rows = [builder.add(first, ir.Constant(i64, g)) for g in range(group)]
+
+        def broadcast(x):
+            v = builder.insert_element(ir.Constant(vty, ir.Undefined), x, ir.Constant(i32, 0))
+            return builder.shuffle_vector(v, ir.Constant(vty, ir.Undefined),
+                                          ir.Constant(ir.VectorType(i32, VECTOR), [0] * VECTOR))
+
+        r_now = [[broadcast(builder.load(builder.gep(p, [r]))) for p in ptrs[:3]] for r in rows]
+        builder.branch(loop_m)
+        builder.position_at_end(loop_m)
+        m = builder.phi(i64)
+        m.add_incoming(zero, loop_y)
+
+        def vload(p, i):
+            ld = builder.load(builder.bitcast(builder.gep(p, [i]), vty.as_pointer()))
+            ld.align = 8
+            return ld
+
+        terms = []
+        for g, r in enumerate(rows):
+            q = builder.add(r, m)
+            vx, vy, vz = (vload(p, q) for p in ptrs[:3])
+            s = builder.fmul(r_now[g][0], vx)
+            s = builder.call(fma, [r_now[g][1], vy, s])
+            s = builder.call(fma, [r_now[g][2], vz, s])
+            terms.append(s)
+        while len(terms) > 1:                 # ((t0 + t1) + (t2 + t3))
+            terms = [builder.fadd(terms[k], terms[k + 1]) for k in range(0, len(terms), 2)]
+        accp = builder.bitcast(builder.gep(ptrs[3], [m]), vty.as_pointer())
+        old = builder.load(accp)
+        old.align = 8
+        st = builder.store(builder.fadd(old, terms[0]), accp)
+        st.align = 8
+        m_next = builder.add(m, ir.Constant(i64, VECTOR))
+        m.add_incoming(m_next, loop_m)
+        builder.cbranch(builder.icmp_signed("<", m_next, nlag), loop_m, next_y)
+        builder.position_at_end(next_y)
+        y_next = builder.add(y, ir.Constant(i64, 1))
+        y.add_incoming(y_next, next_y)
+        builder.cbranch(builder.icmp_signed("<", y_next, ngroups), loop_y, done)
+        builder.position_at_end(done)
+        return context.get_dummy_value()
+
+    return codegen
+
+
+@intrinsic
+def _lag_quads(typingctx, RX, RY, RZ, acc, ngroups, nlag):
+    """acc[m] += ((r_a . R_{a+m} + r_b . R_{b+m}) + (r_c . R_{c+m} + r_d . R_{d+m})) for the
+    rows (a, b, c, d) = 4y .. 4y+3, y < ngroups, m < nlag (a multiple of VECTOR; R, acc
+    padded): explicit fused multiply-adds in a fixed order (no reassociation), in vectors."""
+    for a in (RX, RY, RZ, acc):
+        if not (isinstance(a, types.Array) and a.ndim == 1 and a.dtype == types.float64
+                and a.layout == "C"):
+            return None
+    return types.void(RX, RY, RZ, acc, ngroups, nlag), _lag_codegen(4)
+
+
+# Columns of the per-tracer scalar sums (the order of totals["sums"]).
 S_PATH = 0        # sum |r_i|
 S_FREE_TIME = 1   # sum tau_i (time between consecutive counted collisions)
 S_FREE_TIME2 = 2  # sum tau_i^2
@@ -70,6 +201,14 @@ S_V1SQ = 8        # sum |v_pre|^2
 S_V2SQ = 9        # sum |v_post|^2
 S_PATH4 = 10      # sum |r_i|^4 (spread of r^2)
 N_SUMS = 11
+
+# Columns of the per-tracer hot record (float64; H_SEEN and H_NEXT are int64 in the int view).
+H_SEEN = 0        # rows of the tracer seen (discarded ones included)
+H_LAST = 1        # time of its last row
+H_ORIGIN = 2      # time of its first counted collision
+H_NEXT = 3        # index of the next MSD(t) grid time not yet passed
+H_SUMS = 4        # 4 .. 14: the sums S_*
+H_COLUMNS = 16
 
 # Error codes of validate_chunk (index of the first offending row is returned too).
 OK = 0
@@ -88,6 +227,7 @@ def validate_chunk(tracer, time, position, v_pre, v_post, n_tracers, last_time):
     """First invalid row of a chunk: (error code, row), (OK, -1) if none.
 
     Touches no accumulator state: a chunk is either taken whole or refused.
+    The reference check, used to name the problem once check_rows found one.
     """
     latest = last_time.copy()
     n = tracer.shape[0]
@@ -119,6 +259,41 @@ def validate_chunk(tracer, time, position, v_pre, v_post, n_tracers, last_time):
             return E_TIME_ORDER, i
         latest[t] = ti
     return OK, -1
+
+
+@numba.njit(cache=True)
+def check_rows(tracer, time, position, v_pre, v_post, latest):
+    """The fast check of a chunk: -1 if every row is valid (as validate_chunk decides), else
+    the number of rows checked before the first invalid one.
+
+    ``latest`` (n_tracers,) holds the time of every tracer's last row and is updated to the
+    end of the chunk; on failure the caller restores the entries of the rows checked.
+    """
+    n_tracers = latest.shape[0]
+    n = tracer.shape[0]
+    for i in range(n):
+        t = tracer[i]
+        ti = time[i]
+        px = position[i, 0]
+        py = position[i, 1]
+        pz = position[i, 2]
+        ax = v_pre[i, 0]
+        ay = v_pre[i, 1]
+        az = v_pre[i, 2]
+        bx = v_post[i, 0]
+        by = v_post[i, 1]
+        bz = v_post[i, 2]
+        # x - x is 0 for a finite x and NaN otherwise: one test for all ten numbers
+        nonfinite = ((ti - ti) + (px - px) + (py - py) + (pz - pz) + (ax - ax) + (ay - ay)
+                     + (az - az) + (bx - bx) + (by - by) + (bz - bz))
+        v1sq = ax * ax + ay * ay + az * az
+        v2sq = bx * bx + by * by + bz * bz
+        if (t < 0 or t >= n_tracers or nonfinite != 0.0 or v1sq == 0.0 or v2sq == 0.0):
+            return i
+        if ti < latest[t]:
+            return i
+        latest[t] = ti
+    return -1
 
 
 # Histogram edge layouts with an O(1) bin lookup.
@@ -171,8 +346,8 @@ def _bin_index(edges, layout, table_bin, table_split, x):
     """Histogram slot: 0 below edges[0], i+1 for edges[i] <= x < edges[i+1], nb+1 at/above the top.
 
     The same answer as numpy.searchsorted(edges, x, side="right"), see bins_layout.
-    The hot loop (process_sorted) spells the same lookup out inline: a call or a
-    numba-inlined function there costs ~20x more (array reference counting per call).
+    _histogram_add spells the table lookup out inline in its own loop (a call per value
+    costs ~20x more: array reference counting per call).
     """
     ne = edges.shape[0]
     kind = layout[0]
@@ -206,7 +381,7 @@ def _bin_index(edges, layout, table_bin, table_split, x):
 
 @numba.njit(cache=True)
 def bin_indices(edges, layout, table_bin, table_split, x):
-    """The histogram slots of an array of values: the lookup of process_sorted, spelled
+    """The histogram slots of an array of values: the lookup of _histogram_add, spelled
     out the same way (tests compare it with numpy.searchsorted)."""
     out = np.empty(x.shape[0], np.int64)
     ne = edges.shape[0]
@@ -215,7 +390,7 @@ def bin_indices(edges, layout, table_bin, table_split, x):
     k0 = np.int64(layout[4])
     for k in range(x.shape[0]):
         xv = x[k]
-        # ---- the lookup, as in process_sorted ----
+        # ---- the lookup, as in _histogram_add ----
         if xv < edges[0]:
             b = 0
         elif xv >= edges[ne - 1]:
@@ -233,116 +408,108 @@ def bin_indices(edges, layout, table_bin, table_split, x):
 
 SUPERBLOCK = 128
 HIST_COPIES = 8
-
-
-@numba.njit(cache=True, fastmath={"reassoc", "contract"})
-def superblock_sums(ring, t, s0, nb, K, msd_grid, lag_out, win_out, scratch):
-    """Add to lag_out / win_out the pairs and windows ending at collisions s0 .. s0+nb-1.
-
-    Pairs (r_{jj-m}, r_jj) with jj - m >= 1; windows P_jj - P_{jj-N} with jj >= N.
-    Reads the tracer's ring only.  The summation pattern depends on (s0, nb) and the
-    data only, never on chunking; fastmath lets LLVM vectorise the window reductions.
-    scratch: (7, C) floats.
-    """
-    C = ring.shape[1]
-    G = msd_grid.shape[0]
-    hm = C - SUPERBLOCK           # max(K, N_max): history needed before s0
-    base = s0 - hm                # collision index of linear slot 0
-    lo = base if base > 0 else 0
-    end = s0 + nb
-    PX = scratch[0]
-    PY = scratch[1]
-    PZ = scratch[2]
-    RX = scratch[3]               # displacements, newest first: RX[end-1-jj] = r_jj
-    RY = scratch[4]
-    RZ = scratch[5]
-    acc = scratch[6]
-    # unrolled from the ring in two straight pieces (the ring wraps once at most)
-    n_lin = end - lo
-    x_lo = lo - base
-    first = lo % C
-    n1 = C - first if C - first < n_lin else n_lin
-    for u in range(n1):
-        uu = np.uint64(u)
-        src = np.uint64(first) + uu
-        dst = np.uint64(x_lo) + uu
-        PX[dst] = ring[t, src, 0]
-        PY[dst] = ring[t, src, 1]
-        PZ[dst] = ring[t, src, 2]
-    for u in range(n_lin - n1):
-        uu = np.uint64(u)
-        dst = np.uint64(x_lo + n1) + uu
-        PX[dst] = ring[t, uu, 0]
-        PY[dst] = ring[t, uu, 1]
-        PZ[dst] = ring[t, uu, 2]
-    d_lo = s0 - K + 1
-    if d_lo < 1:
-        d_lo = 1
-    # displacements newest first: RX[y] = r_jj with y = end - 1 - jj
-    for u in range(end - d_lo):
-        uu = np.uint64(u)
-        x = np.uint64(end - 1 - base) - uu
-        RX[uu] = PX[x] - PX[x - np.uint64(1)]
-        RY[uu] = PY[x] - PY[x - np.uint64(1)]
-        RZ[uu] = PZ[x] - PZ[x - np.uint64(1)]
-    for m in range(K):
-        acc[m] = 0.0
-    # lags: for each collision, all its lags at once (contiguous in m, no reduction);
-    # two consecutive collisions per pass where both have all K lags (halves the
-    # traffic on acc)
-    jj = s0 if s0 > 1 else 1
-    while jj < end:
-        if jj >= K and jj + 1 < end:
-            y1 = np.uint64(end - 2 - jj)          # collision jj + 1
-            y0 = y1 + np.uint64(1)                # collision jj
-            ax = RX[y0]
-            ay = RY[y0]
-            az = RZ[y0]
-            bx = RX[y1]
-            by = RY[y1]
-            bz = RZ[y1]
-            for m in range(K):
-                um = np.uint64(m)
-                p = y0 + um
-                q = y1 + um
-                acc[um] += ((ax * RX[p] + ay * RY[p] + az * RZ[p])
-                            + (bx * RX[q] + by * RY[q] + bz * RZ[q]))
-            jj += 2
-        else:
-            M = K if K < jj else jj
-            y0 = np.uint64(end - 1 - jj)
-            dx = RX[y0]
-            dy = RY[y0]
-            dz = RZ[y0]
-            for m in range(M):
-                um = np.uint64(m)
-                y = y0 + um
-                acc[um] += dx * RX[y] + dy * RY[y] + dz * RZ[y]
-            jj += 1
-    for m in range(K):
-        lag_out[m] += acc[m]
-    # windows: for each N, a reduction over the collisions
-    for g in range(G):
-        N = msd_grid[g]
-        j_lo = s0 if s0 > N else N
-        if j_lo >= end:
-            break
-        x0 = np.uint64(j_lo - base)
-        xn = np.uint64(j_lo - base - N)
-        s = 0.0
-        for u in range(end - j_lo):
-            uu = np.uint64(u)
-            a = x0 + uu
-            b = xn + uu
-            dx = PX[a] - PX[b]
-            dy = PY[a] - PY[b]
-            dz = PZ[a] - PZ[b]
-            s += dx * dx + dy * dy + dz * dz
-        win_out[g] += s
+PREFETCH_HOT = 24     # rows ahead whose tracer's hot record is prefetched
+PREFETCH_RING = 12    # rows ahead whose tracer's next buffer slot is prefetched
+STATS_BLOCK = 256     # rows whose free paths and times are binned in one pass
 
 
 @numba.njit(cache=True)
-def reduce_pair_sums(selection, counted, ring, lag_sums, msd_grid, window_sums):
+def new_scratch(C, K, G):
+    """Work arrays of superblock_sums: positions PX, PY, PZ (C), displacements RX, RY, RZ
+    (SUPERBLOCK + Kv + 4), lag partial sums (Kv = K rounded up to VECTOR), window partial
+    sums (SUPERBLOCK)."""
+    kv = (K + VECTOR - 1) // VECTOR * VECTOR
+    n = SUPERBLOCK + kv + 4
+    return (np.empty(C), np.empty(C), np.empty(C), np.zeros(n), np.zeros(n), np.zeros(n),
+            np.empty(kv), np.empty(SUPERBLOCK))
+
+
+@numba.njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def superblock_sums(ring, t, s0, nb, msd_grid, lag_out, win_out,
+                    PX, PY, PZ, RX, RY, RZ, acc, tree):
+    """Add to lag_out / win_out the pairs and windows ending at collisions s0 .. s0+nb-1.
+
+    Pairs (r_{jj-m}, r_jj) with jj - m >= 1, m = 0..K-1; windows P_jj - P_{jj-N} with
+    jj >= N.  Reads the tracer's buffer ring[t] only (slot u = collision s0 - hm + u).
+    The summation order depends on (s0, nb) only, never on chunking:
+
+    - lags: acc[m] = sum over the collisions, newest first, four at a time, of
+      ((r_a . r_{a-m}) + (r_b . r_{b-m})) + ((r_c . r_{c-m}) + (r_d . r_{d-m})), in explicit
+      8-wide vectors over m (_lag_quads: no reduction, no reassociation); missing partners
+      r_i (i < 1) and the padding are zeros, which add exactly nothing;
+    - windows: for each N, the |R_N|^2 of the windows ending in the block, zero-padded to
+      B values and added up by a fixed pairwise (halving) tree, vectorised.
+    """
+    C = ring.shape[1]
+    K = lag_out.shape[0]
+    G = msd_grid.shape[0]
+    hm = C - SUPERBLOCK
+    end = hm + nb                  # slots in use: 0 .. end-1
+    for u in range(end):
+        uu = np.uint64(u)
+        PX[uu] = ring[t, uu, 0]
+        PY[uu] = ring[t, uu, 1]
+        PZ[uu] = ring[t, uu, 2]
+    # displacements, newest first: R[y] = r_c, c = s0 + nb - 1 - y (slot x = end - 1 - y);
+    # zero where c < 1 (no displacement) and in the padding
+    ny = RX.shape[0]
+    nvalid = s0 + nb - 1
+    if nvalid > nb + K - 1:
+        nvalid = nb + K - 1
+    for y in range(nvalid):
+        x = np.uint64(end - 1 - y)
+        uy = np.uint64(y)
+        RX[uy] = PX[x] - PX[x - np.uint64(1)]
+        RY[uy] = PY[x] - PY[x - np.uint64(1)]
+        RZ[uy] = PZ[x] - PZ[x - np.uint64(1)]
+    for y in range(nvalid, ny):
+        RX[y] = 0.0
+        RY[y] = 0.0
+        RZ[y] = 0.0
+    kv = acc.shape[0]
+    for m in range(kv):
+        acc[m] = 0.0
+    # collisions four at a time (all of a complete super-block), the rest one by one
+    nq = nb // 4
+    _lag_quads(RX, RY, RZ, acc, nq, kv)
+    for y in range(4 * nq, nb):
+        y0 = np.uint64(y)
+        ax = RX[y0]
+        ay = RY[y0]
+        az = RZ[y0]
+        for m in range(K):
+            p = y0 + np.uint64(m)
+            acc[m] += ax * RX[p] + ay * RY[p] + az * RZ[p]
+    for m in range(K):
+        lag_out[m] += acc[m]
+    # windows of N collisions ending at jj = s0 .. s0+nb-1 with jj >= N (slot a = jj - s0 + hm):
+    # the |R_N|^2 of the (at most B) windows, zero-padded to B, summed by a fixed halving tree
+    for g in range(G):
+        N = msd_grid[g]
+        a0 = hm + (N - s0 if N > s0 else 0)
+        nw = end - a0 if end > a0 else 0
+        ua = np.uint64(a0)
+        ub = np.uint64(a0 - N)
+        for l in range(nw):
+            ul = np.uint64(l)
+            dx = PX[ua + ul] - PX[ub + ul]
+            dy = PY[ua + ul] - PY[ub + ul]
+            dz = PZ[ua + ul] - PZ[ub + ul]
+            tree[ul] = dx * dx + dy * dy + dz * dz
+        for l in range(nw, SUPERBLOCK):
+            tree[l] = 0.0
+        h = SUPERBLOCK // 2
+        while h >= 8:
+            for l in range(h):
+                ul = np.uint64(l)
+                tree[ul] += tree[ul + np.uint64(h)]
+            h //= 2
+        win_out[g] += (((tree[0] + tree[1]) + (tree[2] + tree[3]))
+                       + ((tree[4] + tree[5]) + (tree[6] + tree[7])))
+
+
+@numba.njit(cache=True)
+def reduce_pair_sums(selection, hoti, discard, ring, lag_sums, msd_grid, window_sums):
     """Totals over the selected tracers (in order) of the lag and window sums,
 
     each tracer's unfinished super-block included (computed here, state untouched).
@@ -351,7 +518,7 @@ def reduce_pair_sums(selection, counted, ring, lag_sums, msd_grid, window_sums):
     K = lag_sums.shape[1]
     G = msd_grid.shape[0]
     B = SUPERBLOCK
-    scratch = np.empty((7, max(C, K)))
+    PX, PY, PZ, RX, RY, RZ, acc, tree = new_scratch(C, K, G)
     lag_tot = np.zeros(K)
     win_tot = np.zeros(G)
     lag_t = np.empty(K)
@@ -362,10 +529,11 @@ def reduce_pair_sums(selection, counted, ring, lag_sums, msd_grid, window_sums):
             lag_t[m] = lag_sums[t, m]
         for g in range(G):
             win_t[g] = window_sums[t, g]
-        c = counted[t]
+        c = hoti[t, H_SEEN] - discard
         s0 = (c // B) * B
         if c > s0:
-            superblock_sums(ring, t, s0, c - s0, K, msd_grid, lag_t, win_t, scratch)
+            superblock_sums(ring, t, s0, c - s0, msd_grid, lag_t, win_t,
+                            PX, PY, PZ, RX, RY, RZ, acc, tree)
         for m in range(K):
             lag_tot[m] += lag_t[m]
         for g in range(G):
@@ -373,243 +541,200 @@ def reduce_pair_sums(selection, counted, ring, lag_sums, msd_grid, window_sums):
     return lag_tot, win_tot
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _histogram_add(values, nv, edges, layout, table_bin, table_split, hist, hc):
+    """Add values[:nv] to the histogram copies hist[HIST_COPIES, nb + 2] (the lookup of
+    _bin_index, with the table layout spelled out in its own tight loop); returns the next
+    copy to use."""
+    ne = edges.shape[0]
+    e0 = edges[0]
+    elast = edges[ne - 1]
+    if layout[0] == BINS_TABLE:
+        e1 = edges[1]
+        shift = np.int64(layout[3])
+        k0 = np.int64(layout[4])
+        for k in range(nv):
+            x = values[k]
+            if x < e0:
+                b = 0
+            elif x >= elast:
+                b = ne
+            elif x < e1:
+                b = 1
+            else:
+                cell = (_float_bits(x) >> shift) - k0
+                b = table_bin[cell] + np.int64(x >= table_split[cell])
+            hist[hc, b] += 1
+            hc = (hc + 1) & (HIST_COPIES - 1)
+    else:
+        for k in range(nv):
+            hist[hc, _bin_index(edges, layout, table_bin, table_split, values[k])] += 1
+            hc = (hc + 1) & (HIST_COPIES - 1)
+    return hc
 
 
-# Columns of the packed, tracer-sorted rows of a chunk (sort_rows -> process_sorted).
-W_TIME = 0
-W_POS = 1         # 1, 2, 3: position
-W_COS = 4         # per-event velocity statistics, in the order of the S_* sums
-W_OMEGA = 5
-W_V1_OVER_V2 = 6
-W_V1 = 7
-W_V2 = 8
-W_V1SQ = 9
-W_V2SQ = 10
-W_COLUMNS = 11
+@numba.njit(cache=True, error_model="numpy")
+def fold_rows(tracer, time, position, v_pre, v_post, discard, hot, hoti, ring, origin_pos,
+              lag_sums, msd_grid, window_sums,
+              path_edges, path_layout, path_tbin, path_tsplit, path_hist,
+              time_edges, time_layout, time_tbin, time_tsplit, time_hist,
+              time_grid, time_r2, time_n):
+    """Fold the rows of a checked chunk into the per-tracer state, in chunk order.
 
-
-@numba.njit(cache=True)
-def sort_rows(tracer, time, position, v_pre, v_post, a, b, latest, start, fill, packed):
-    """Stable counting sort of the rows a..b-1 of a chunk by tracer, checking them on the way.
-
-    Rows of tracer t go to packed[start[t]:start[t+1]] in chunk order (stable, so
-    each tracer's time order is kept), with the per-event velocity statistics
-    already computed.  Returns False at the first row that validate_chunk would
-    refuse (the caller asks it which row and why).  Writes the work arrays only:
-    latest (n_tracers,: the last time of every tracer so far, updated), start
-    (n_tracers+1,), fill (n_tracers,), packed (>= b - a, W_COLUMNS).
+    Per tracer, its rows are taken in their (time) order and every sum gets the same
+    operations in the same order, whatever the chunking or the interleaving.  A run of
+    consecutive rows of one tracer keeps its counters and sums in registers.  Rows of random
+    tracers miss the caches: the state of the rows ahead is prefetched.
     """
-    n_tracers = fill.shape[0]
-    for t in range(n_tracers + 1):
-        start[t] = 0
-    for i in range(a, b):
-        t = tracer[i]
-        if t < 0 or t >= n_tracers:
-            return False
-        start[t + 1] += 1
-    for t in range(n_tracers):
-        start[t + 1] += start[t]
-        fill[t] = start[t]
-    for i in range(a, b):
-        t = tracer[i]
-        ti = time[i]
-        px = position[i, 0]
-        py = position[i, 1]
-        pz = position[i, 2]
-        ax = v_pre[i, 0]
-        ay = v_pre[i, 1]
-        az = v_pre[i, 2]
-        bx = v_post[i, 0]
-        by = v_post[i, 1]
-        bz = v_post[i, 2]
-        # x - x is 0 for a finite x and NaN otherwise: one test for all ten numbers
-        nonfinite = ((ti - ti) + (px - px) + (py - py) + (pz - pz) + (ax - ax) + (ay - ay)
-                     + (az - az) + (bx - bx) + (by - by) + (bz - bz))
-        v1sq = ax * ax + ay * ay + az * az
-        v2sq = bx * bx + by * by + bz * bz
-        if nonfinite != 0.0 or v1sq == 0.0 or v2sq == 0.0 or ti < latest[t]:
-            return False
-        latest[t] = ti
-        v1 = np.sqrt(v1sq)
-        v2 = np.sqrt(v2sq)
-        cos12 = (ax * bx + ay * by + az * bz) / (v1 * v2)
-        d = fill[t]
-        fill[t] = d + 1
-        packed[d, W_TIME] = ti
-        packed[d, W_POS] = px
-        packed[d, W_POS + 1] = py
-        packed[d, W_POS + 2] = pz
-        packed[d, W_COS] = cos12
-        packed[d, W_OMEGA] = (v2 / v1) * cos12
-        packed[d, W_V1_OVER_V2] = v1 / v2
-        packed[d, W_V1] = v1
-        packed[d, W_V2] = v2
-        packed[d, W_V1SQ] = v1sq
-        packed[d, W_V2SQ] = v2sq
-    return True
-
-
-@numba.njit(cache=True)
-def process_sorted(start, packed, discard,
-                   seen, counted, slot_of, last_time, origin_time, origin_pos,
-                   ring, lag_sums, msd_grid, window_sums, sums,
-                   path_edges, path_layout, path_tbin, path_tsplit, path_hist,
-                   time_edges, time_layout, time_tbin, time_tsplit, time_hist,
-                   time_grid, next_time, time_r2, time_n):
-    """Fold the rows sorted by sort_rows into the per-tracer state, tracer by tracer.
-
-    Per tracer the same operations in the same order as row by row (its rows
-    keep their time order), so the sums are bit-identical for any chunking; but
-    the tracer's state and ring stay in L1 while its rows are folded in.
-    """
+    n = tracer.shape[0]
     C = ring.shape[1]
     K = lag_sums.shape[1]
+    G = msd_grid.shape[0]
     B = SUPERBLOCK
-    scratch = np.empty((7, max(C, K)))
+    hm = C - B
+    PX, PY, PZ, RX, RY, RZ, acc, tree = new_scratch(C, K, G)
     GT = time_grid.shape[0]
-    n_tracers = seen.shape[0]
     ph = np.zeros((HIST_COPIES, path_hist.shape[0]), np.int64)
     th = np.zeros((HIST_COPIES, time_hist.shape[0]), np.int64)
-    path_ne = path_edges.shape[0]
-    path_table = path_layout[0] == BINS_TABLE
-    path_shift = np.int64(path_layout[3])
-    path_k0 = np.int64(path_layout[4])
-    time_ne = time_edges.shape[0]
-    time_table = time_layout[0] == BINS_TABLE
-    time_shift = np.int64(time_layout[3])
-    time_k0 = np.int64(time_layout[4])
+    hist_r = np.empty(STATS_BLOCK)
+    hist_t = np.empty(STATS_BLOCK)
+    ring_flat = ring.reshape((ring.shape[0], C * 3))      # for the cache hints only
     hc = 0
-    for t in range(n_tracers):
-        k = start[t]
-        kend = start[t + 1]
-        if k == kend:
-            continue
-        sn = seen[t]
-        lt = last_time[t]
-        while k < kend and sn < discard:
-            sn += 1
-            lt = packed[k, W_TIME]
-            k += 1
-        if k < kend:
-            j = counted[t]
-            slot = slot_of[t]
-            s_path = sums[t, S_PATH]
-            s_tau = sums[t, S_FREE_TIME]
-            s_tau2 = sums[t, S_FREE_TIME2]
-            s_cos = sums[t, S_COS]
-            s_omega = sums[t, S_OMEGA]
-            s_v12 = sums[t, S_V1_OVER_V2]
-            s_v1 = sums[t, S_V1]
-            s_v2 = sums[t, S_V2]
-            s_v1sq = sums[t, S_V1SQ]
-            s_v2sq = sums[t, S_V2SQ]
-            s_path4 = sums[t, S_PATH4]
-            if j > 0:
-                ps = slot - 1 if slot > 0 else C - 1
-                qx = ring[t, ps, 0]
-                qy = ring[t, ps, 1]
-                qz = ring[t, ps, 2]
-            else:
-                qx = 0.0
-                qy = 0.0
-                qz = 0.0
-            sn += kend - k
-            while k < kend:
-                ti = packed[k, W_TIME]
-                px = packed[k, W_POS]
-                py = packed[k, W_POS + 1]
-                pz = packed[k, W_POS + 2]
-                s_cos += packed[k, W_COS]
-                s_omega += packed[k, W_OMEGA]
-                s_v12 += packed[k, W_V1_OVER_V2]
-                s_v1 += packed[k, W_V1]
-                s_v2 += packed[k, W_V2]
-                s_v1sq += packed[k, W_V1SQ]
-                s_v2sq += packed[k, W_V2SQ]
-                if j == 0:
-                    origin_time[t] = ti
-                    origin_pos[t, 0] = px
-                    origin_pos[t, 1] = py
-                    origin_pos[t, 2] = pz
-                else:
-                    rx = px - qx
-                    ry = py - qy
-                    rz = pz - qz
-                    r2 = rx * rx + ry * ry + rz * rz
-                    rr = np.sqrt(r2)
-                    tau = ti - lt
-                    s_path += rr
-                    s_path4 += r2 * r2
-                    s_tau += tau
-                    s_tau2 += tau * tau
-                    if rr < path_edges[0]:
-                        bp = 0
-                    elif rr >= path_edges[path_ne - 1]:
-                        bp = path_ne
-                    elif path_table and rr < path_edges[1]:
-                        bp = 1
-                    elif path_table:
-                        cell = (_float_bits(rr) >> path_shift) - path_k0
-                        bp = path_tbin[cell] + np.int64(rr >= path_tsplit[cell])
+    for a0 in range(0, n, STATS_BLOCK):
+        a1 = min(n, a0 + STATS_BLOCK)
+        nh = 0
+        i = a0
+        while i < a1:
+            t = tracer[i]
+            ut = np.uint64(t)
+            sn = hoti[ut, H_SEEN]
+            lt = hot[ut, H_LAST]
+            s_path = hot[ut, H_SUMS + S_PATH]
+            s_tau = hot[ut, H_SUMS + S_FREE_TIME]
+            s_tau2 = hot[ut, H_SUMS + S_FREE_TIME2]
+            s_cos = hot[ut, H_SUMS + S_COS]
+            s_omega = hot[ut, H_SUMS + S_OMEGA]
+            s_v12 = hot[ut, H_SUMS + S_V1_OVER_V2]
+            s_v1 = hot[ut, H_SUMS + S_V1]
+            s_v2 = hot[ut, H_SUMS + S_V2]
+            s_v1sq = hot[ut, H_SUMS + S_V1SQ]
+            s_v2sq = hot[ut, H_SUMS + S_V2SQ]
+            s_path4 = hot[ut, H_SUMS + S_PATH4]
+            while True:
+                # cache hints for the rows ahead (no effect on results)
+                if i + PREFETCH_HOT < n:
+                    tp = tracer[i + PREFETCH_HOT]
+                    _prefetch(hot, tp, 0)
+                    _prefetch(hot, tp, 8)
+                if i + PREFETCH_RING < n:
+                    tp = tracer[i + PREFETCH_RING]
+                    jp = hoti[tp, H_SEEN] - discard
+                    up = (jp if jp > 0 else 0) & (B - 1)
+                    sp = hm + up
+                    _prefetch(ring_flat, tp, 3 * sp - 3)
+                    _prefetch(ring_flat, tp, 3 * sp + 2)
+                    if up == B - 1:
+                        # that row completes a super-block: all of the buffer is read
+                        for e in range(0, 3 * C, 8):
+                            _prefetch(ring_flat, tp, e)
+                        for e in range(0, K, 8):
+                            _prefetch(lag_sums, tp, e)
+                ui = np.uint64(i)
+                sn += 1
+                ti = time[ui]
+                j = sn - 1 - discard
+                if j >= 0:
+                    ax = v_pre[ui, 0]
+                    ay = v_pre[ui, 1]
+                    az = v_pre[ui, 2]
+                    bx = v_post[ui, 0]
+                    by = v_post[ui, 1]
+                    bz = v_post[ui, 2]
+                    v1sq = ax * ax + ay * ay + az * az
+                    v2sq = bx * bx + by * by + bz * bz
+                    v1 = np.sqrt(v1sq)
+                    v2 = np.sqrt(v2sq)
+                    w = 1.0 / (v1 * v2)                  # one division for three ratios
+                    cos12 = (ax * bx + ay * by + az * bz) * w
+                    s_cos += cos12
+                    s_omega += (v2sq * w) * cos12        # (v2 / v1) cos
+                    s_v12 += v1sq * w                    # v1 / v2
+                    s_v1 += v1
+                    s_v2 += v2
+                    s_v1sq += v1sq
+                    s_v2sq += v2sq
+                    px = position[ui, 0]
+                    py = position[ui, 1]
+                    pz = position[ui, 2]
+                    u = j & (B - 1)
+                    slot = hm + u
+                    us = np.uint64(slot)
+                    if j == 0:
+                        hot[ut, H_ORIGIN] = ti
+                        origin_pos[ut, 0] = px
+                        origin_pos[ut, 1] = py
+                        origin_pos[ut, 2] = pz
                     else:
-                        bp = _bin_index(path_edges, path_layout, path_tbin, path_tsplit, rr)
-                    ph[hc, bp] += 1
-                    if tau < time_edges[0]:
-                        bt = 0
-                    elif tau >= time_edges[time_ne - 1]:
-                        bt = time_ne
-                    elif time_table and tau < time_edges[1]:
-                        bt = 1
-                    elif time_table:
-                        cell = (_float_bits(tau) >> time_shift) - time_k0
-                        bt = time_tbin[cell] + np.int64(tau >= time_tsplit[cell])
-                    else:
-                        bt = _bin_index(time_edges, time_layout, time_tbin, time_tsplit, tau)
-                    th[hc, bt] += 1
-                    hc = (hc + 1) & (HIST_COPIES - 1)
-                    if GT > 0:
-                        g = next_time[t]
-                        t0 = origin_time[t]
-                        rel = ti - t0
-                        while g < GT and time_grid[g] <= rel:
-                            f = (time_grid[g] - (lt - t0)) / tau
-                            ex = qx + f * rx - origin_pos[t, 0]
-                            ey = qy + f * ry - origin_pos[t, 1]
-                            ez = qz + f * rz - origin_pos[t, 2]
-                            time_r2[t, g] = ex * ex + ey * ey + ez * ez
-                            time_n[t, g] = j if time_grid[g] == rel else j - 1
-                            g += 1
-                        next_time[t] = g
-                ring[t, slot, 0] = px
-                ring[t, slot, 1] = py
-                ring[t, slot, 2] = pz
-                qx = px
-                qy = py
-                qz = pz
+                        qx = ring[ut, us - np.uint64(1), 0]
+                        qy = ring[ut, us - np.uint64(1), 1]
+                        qz = ring[ut, us - np.uint64(1), 2]
+                        rx = px - qx
+                        ry = py - qy
+                        rz = pz - qz
+                        r2 = rx * rx + ry * ry + rz * rz
+                        rr = np.sqrt(r2)
+                        tau = ti - lt
+                        s_path += rr
+                        s_path4 += r2 * r2
+                        s_tau += tau
+                        s_tau2 += tau * tau
+                        hist_r[nh] = rr
+                        hist_t[nh] = tau
+                        nh += 1
+                        if GT > 0:
+                            g = hoti[ut, H_NEXT]
+                            t0 = hot[ut, H_ORIGIN]
+                            rel = ti - t0
+                            while g < GT and time_grid[g] <= rel:
+                                f = (time_grid[g] - (lt - t0)) / tau
+                                ex = qx + f * rx - origin_pos[ut, 0]
+                                ey = qy + f * ry - origin_pos[ut, 1]
+                                ez = qz + f * rz - origin_pos[ut, 2]
+                                time_r2[ut, g] = ex * ex + ey * ey + ez * ez
+                                time_n[ut, g] = j if time_grid[g] == rel else j - 1
+                                g += 1
+                            hoti[ut, H_NEXT] = g
+                    ring[ut, us, 0] = px
+                    ring[ut, us, 1] = py
+                    ring[ut, us, 2] = pz
+                    if u == B - 1:
+                        superblock_sums(ring, t, j - u, B, msd_grid, lag_sums[t],
+                                        window_sums[t], PX, PY, PZ, RX, RY, RZ, acc, tree)
+                        # the last hm positions become the history of the next super-block
+                        for s in range(hm):
+                            ring[t, s, 0] = ring[t, s + B, 0]
+                            ring[t, s, 1] = ring[t, s + B, 1]
+                            ring[t, s, 2] = ring[t, s + B, 2]
                 lt = ti
-                j += 1
-                slot += 1
-                if slot == C:
-                    slot = 0
-                if j % B == 0:
-                    superblock_sums(ring, t, j - B, B, K, msd_grid, lag_sums[t],
-                                    window_sums[t], scratch)
-                k += 1
-            counted[t] = j
-            slot_of[t] = slot
-            sums[t, S_PATH] = s_path
-            sums[t, S_FREE_TIME] = s_tau
-            sums[t, S_FREE_TIME2] = s_tau2
-            sums[t, S_COS] = s_cos
-            sums[t, S_OMEGA] = s_omega
-            sums[t, S_V1_OVER_V2] = s_v12
-            sums[t, S_V1] = s_v1
-            sums[t, S_V2] = s_v2
-            sums[t, S_V1SQ] = s_v1sq
-            sums[t, S_V2SQ] = s_v2sq
-            sums[t, S_PATH4] = s_path4
-        seen[t] = sn
-        last_time[t] = lt
+                i += 1
+                if i >= a1 or tracer[i] != t:
+                    break
+            hoti[ut, H_SEEN] = sn
+            hot[ut, H_LAST] = lt
+            hot[ut, H_SUMS + S_PATH] = s_path
+            hot[ut, H_SUMS + S_FREE_TIME] = s_tau
+            hot[ut, H_SUMS + S_FREE_TIME2] = s_tau2
+            hot[ut, H_SUMS + S_COS] = s_cos
+            hot[ut, H_SUMS + S_OMEGA] = s_omega
+            hot[ut, H_SUMS + S_V1_OVER_V2] = s_v12
+            hot[ut, H_SUMS + S_V1] = s_v1
+            hot[ut, H_SUMS + S_V2] = s_v2
+            hot[ut, H_SUMS + S_V1SQ] = s_v1sq
+            hot[ut, H_SUMS + S_V2SQ] = s_v2sq
+            hot[ut, H_SUMS + S_PATH4] = s_path4
+        # the histograms of the block's free paths and free times (counts: order-free)
+        _histogram_add(hist_t, nh, time_edges, time_layout, time_tbin, time_tsplit, th, hc)
+        hc = _histogram_add(hist_r, nh, path_edges, path_layout, path_tbin, path_tsplit, ph, hc)
     for c in range(HIST_COPIES):
         for b in range(path_hist.shape[0]):
             path_hist[b] += ph[c, b]

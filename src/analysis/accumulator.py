@@ -1,7 +1,7 @@
 """Streaming accumulator of tracer collision statistics.
 
 Feed it chunks of :class:`~analysis.events.CollisionEvents` in the order the
-simulator produces them; it keeps only a ring buffer of the last
+simulator produces them; it keeps only a buffer of the last
 ``max(max_lag, msd_max_collisions) + 128`` collision positions per tracer plus
 a few per-tracer sums, so memory is O(n_tracers x (K + N_max)), never O(events)
 (11 kB per tracer at the defaults).
@@ -110,9 +110,6 @@ class TracerAccumulator:
     gives all of them JSON-ready.
     """
 
-    SORT_PIECE = 1 << 18
-    SORT_ROWS_PER_TRACER = 16
-
     def __init__(self, n_tracers: int, max_lag: int = 192, msd_max_collisions: int = 256, *,
                  msd_grid=None, discard: int = 0, msd_times=None,
                  free_path_bins=None, free_time_bins=None):
@@ -162,24 +159,24 @@ class TracerAccumulator:
         cap = max(k, self._opts["msd_max_collisions"]) + K.SUPERBLOCK
         g = self._grids
         self._layouts = [K.bins_layout(g[key]) for key in ("path_edges", "time_edges")]
-        self._seen = np.zeros(nt, np.int64)
-        self._counted = np.zeros(nt, np.int64)
-        self._last_time = np.full(nt, -np.inf)
-        self._origin_time = np.zeros(nt)
+        # one 128-byte record per tracer with everything a row touches (see _kernels)
+        self._hot = _aligned_zeros((nt, K.H_COLUMNS))
+        self._hot[:, K.H_LAST] = -np.inf
+        self._hoti = self._hot.view(np.int64)
+        self._latest = np.full(nt, -np.inf)      # last time per tracer (the chunk check's copy)
         self._origin_pos = np.zeros((nt, 3))
-        self._ring = np.zeros((nt, cap, 3))
-        self._slot = np.zeros(nt, np.int64)
+        self._ring = _aligned_zeros((nt, cap, 3))
         self._lag_sums = np.zeros((nt, k))
         self._window_sums = np.zeros((nt, g["msd_grid"].size))
-        self._sums = np.zeros((nt, K.N_SUMS))
         self._path_hist = np.zeros(g["path_edges"].size + 1, np.int64)
         self._time_hist = np.zeros(g["time_edges"].size + 1, np.int64)
-        self._next_time = np.zeros(nt, np.int64)
         self._time_r2 = np.zeros((nt, g["time_grid"].size))
         self._time_n = np.zeros((nt, g["time_grid"].size), np.int64)
 
     def _state_arrays(self):
-        return [v for k, v in vars(self).items() if isinstance(v, np.ndarray)]
+        return [self._hot, self._latest, self._origin_pos, self._ring, self._lag_sums,
+                self._window_sums, self._path_hist, self._time_hist, self._time_r2,
+                self._time_n]
 
     @property
     def memory_bytes(self) -> int:
@@ -211,47 +208,29 @@ class TracerAccumulator:
         n = len(ev)
         if n == 0:
             return self
-        nt = self._opts["n_tracers"]
-        # Rows are folded in tracer by tracer (sorted pieces of the chunk: a tracer's
-        # ring and sums stay in L1 for all its rows of the piece).  The whole chunk is
-        # checked before the first piece changes any state.
-        piece = max(self.SORT_PIECE, self.SORT_ROWS_PER_TRACER * nt)
-        start, fill, latest, packed = self._workspace(min(n, piece))
-        if n > piece:
+        # the whole chunk is checked before any state changes (check_rows only advances the
+        # per-tracer last times of _latest, undone here if a row is refused)
+        bad = K.check_rows(ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post, self._latest)
+        if bad >= 0:
+            seen = ev.tracer[:bad]
+            self._latest[seen] = self._hot[seen, K.H_LAST]
             self._validate(ev)
-        latest[:] = self._last_time
+            raise AssertionError("check_rows refused a chunk that validate_chunk accepts")
         g = self._grids
-        for a in range(0, n, piece):
-            b = min(n, a + piece)
-            if not K.sort_rows(ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post, a, b,
-                               latest, start, fill, packed):
-                self._validate(ev)
-                raise AssertionError("sort_rows refused a chunk that validate_chunk accepts")
-            K.process_sorted(start, packed, self._opts["discard"], self._seen, self._counted,
-                             self._slot, self._last_time, self._origin_time, self._origin_pos,
-                             self._ring, self._lag_sums, g["msd_grid"], self._window_sums,
-                             self._sums, g["path_edges"], *self._layouts[0], self._path_hist,
-                             g["time_edges"], *self._layouts[1], self._time_hist,
-                             g["time_grid"], self._next_time, self._time_r2, self._time_n)
+        K.fold_rows(ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post, self._opts["discard"],
+                    self._hot, self._hoti, self._ring, self._origin_pos, self._lag_sums,
+                    g["msd_grid"], self._window_sums,
+                    g["path_edges"], *self._layouts[0], self._path_hist,
+                    g["time_edges"], *self._layouts[1], self._time_hist,
+                    g["time_grid"], self._time_r2, self._time_n)
         self._cache = None
         return self
 
     def _validate(self, ev):
         code, row = K.validate_chunk(ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post,
-                                     self._opts["n_tracers"], self._last_time)
+                                     self._opts["n_tracers"], self._latest)
         if code != K.OK:
             raise ValueError(self._describe_error(code, int(row), ev))
-
-    def _workspace(self, n):
-        """Work arrays of sort_rows, kept between calls (O(chunk), not per-tracer state:
-        not counted in memory_bytes, dropped by finish() and pickling)."""
-        work = getattr(self, "_work", None)
-        if work is None or work[3].shape[0] < n:
-            nt = self._opts["n_tracers"]
-            work = (np.empty(nt + 1, np.int64), np.empty(nt, np.int64), np.empty(nt),
-                    np.empty((n, K.W_COLUMNS)))
-            self._work = work
-        return work
 
     def compute(self, events):
         """reset() then accumulate(events); ``events`` may be one chunk or an iterable of chunks."""
@@ -270,7 +249,7 @@ class TracerAccumulator:
         previous = None
         if code == K.E_TIME_ORDER:
             earlier = np.flatnonzero(ev.tracer[:row] == t)
-            previous = ev.time[earlier[-1]] if earlier.size else self._last_time[t]
+            previous = ev.time[earlier[-1]] if earlier.size else self._latest[t]
         msg = _ERRORS[code].format(value=field[row], tracer=t, previous=previous,
                                    n_tracers=self._opts["n_tracers"])
         return f"invalid collision events, chunk row {row} (tracer {t}): {msg}"
@@ -306,7 +285,6 @@ class TracerAccumulator:
         if self._live:
             self._base = self.totals()
             self._live = False
-            self._work = None
             for name in list(vars(self)):
                 if isinstance(getattr(self, name), np.ndarray):
                     setattr(self, name, None)
@@ -330,10 +308,12 @@ class TracerAccumulator:
         if sel is None:
             sel = np.arange(self._opts["n_tracers"])
         sel = np.ascontiguousarray(sel, dtype=np.int64)
-        lag_sums, window_sums = K.reduce_pair_sums(sel, self._counted, self._ring,
+        discard = self._opts["discard"]
+        lag_sums, window_sums = K.reduce_pair_sums(sel, self._hoti, discard, self._ring,
                                                    self._lag_sums, self._grids["msd_grid"],
                                                    self._window_sums)
-        counted = self._counted[sel]
+        seen = self._hoti[sel, K.H_SEEN]
+        counted = np.maximum(seen - discard, 0)
         nd = np.maximum(counted - 1, 0)
         kmax = self._opts["max_lag"]
         grid = self._grids["msd_grid"]
@@ -342,17 +322,17 @@ class TracerAccumulator:
             tracers=np.int64(np.count_nonzero(counted)),
             n_collisions=np.int64(counted.sum()),
             n_free_paths=np.int64(nd.sum()),
-            n_discarded=np.int64(np.minimum(self._seen[sel], self._opts["discard"]).sum()),
+            n_discarded=np.int64(np.minimum(seen, discard).sum()),
             lag_sums=lag_sums,
             pair_counts=_tail_counts(nd, np.arange(1, kmax + 1) - 1),
             window_sums=window_sums,
             window_counts=_tail_counts(counted, grid),
-            sums=self._sums[sel].sum(axis=0),
+            sums=np.ascontiguousarray(self._hot[sel, K.H_SUMS:K.H_SUMS + K.N_SUMS]).sum(axis=0),
             path_hist=self._path_hist.copy(),
             time_hist=self._time_hist.copy(),
             time_r2=self._time_r2[sel].sum(axis=0),
             time_n=self._time_n[sel].sum(axis=0),
-            time_counts=(self._next_time[sel][:, None] > np.arange(gt)[None, :]).sum(axis=0)
+            time_counts=(self._hoti[sel, K.H_NEXT][:, None] > np.arange(gt)[None, :]).sum(axis=0)
             .astype(np.int64),
             **self._grids,
         )
@@ -541,6 +521,14 @@ class TracerAccumulator:
         state = "live" if self._live else "finished"
         return (f"TracerAccumulator(n_tracers={self.n_tracers}, max_lag={self.max_lag}, "
                 f"discard={self.discard}, {state}, n_collisions={self.n_collisions})")
+
+
+def _aligned_zeros(shape, dtype=np.float64, align=128):
+    """Zeros whose first element (and, for rows of 128 bytes, every row) is 128-byte aligned."""
+    size = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    raw = np.zeros(size + align, np.uint8)
+    skip = -raw.ctypes.data % align
+    return raw[skip:skip + size].view(dtype).reshape(shape)
 
 
 def _tail_counts(n, m):
