@@ -46,7 +46,8 @@ def measure(n, particles, alpha, collisions, cell_size=None, seed=1):
             "collisions": dc, "seconds": dt, "collisions_per_second": dc / dt,
             # CPU time of this process: less sensitive to the other jobs on a shared machine
             "cpu_seconds": cpu, "collisions_per_cpu_second": dc / cpu,
-            "events_per_second": de / dt, "events_per_collision": de / dc,
+            "events_per_second": de / dt, "events_per_cpu_second": de / cpu,
+            "ns_per_event_cpu": 1e9 * cpu / de, "events_per_collision": de / dc,
             "crossings_per_collision": (int(st.counters[K.C_CROSS]) - x0) / dc,
             "state_bytes": int(sum(getattr(st, f).nbytes for f in vars(st)
                                    if hasattr(getattr(st, f), "nbytes")))}
@@ -58,19 +59,21 @@ def main(argv=None):
     ap.add_argument("--alpha", type=float, default=0.9)
     ap.add_argument("--collisions", type=int, default=300_000)
     ap.add_argument("--densities", type=float, nargs="+", default=[0.01, 0.05])
-    ap.add_argument("--occupancies", type=float, nargs="+", default=[0.05, 0.3, 1.0, 3.0, 8.0],
+    ap.add_argument("--occupancies", type=float, nargs="+", default=[0.1, 0.25, 0.5, 1.0, 2.0],
                     help="cell-size scan: mean particles per cell")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-save", action="store_true")
     a = ap.parse_args(argv)
     if a.quick:
         a.collisions = 60_000
-        a.occupancies = [0.3, 1.0, 3.0]
+        a.occupancies = [0.25, 1.0]
     load0 = os.getloadavg()
     rows = []
     print(f"EDMD benchmark: N={a.particles} alpha={a.alpha}, load average {load0}")
     print(f"{'n':>6} {'cell':>6} {'occ':>6} {'coll/s':>10} {'events/s':>10} {'ev/coll':>8} "
-          f"{'cross/coll':>10} {'coll/cpu-s':>10}")
+          f"{'cross/coll':>10} {'coll/cpu-s':>10} {'ns/ev-cpu':>9}")
+    # untimed warm-up: the first simulation of a process measured ~1.5x slower in A/B runs
+    measure(a.densities[0], min(a.particles, 4000), a.alpha, 20_000)
     for n in a.densities:
         scan = []
         for occ in a.occupancies:
@@ -84,7 +87,7 @@ def main(argv=None):
             print(f"{x['density']:>6g} {x['cell_size']:>6.2f} {x['occupancy']:>6.2f} "
                   f"{x['collisions_per_second']:>10.0f} {x['events_per_second']:>10.0f} "
                   f"{x['events_per_collision']:>8.1f} {x['crossings_per_collision']:>10.1f} "
-                  f"{x['collisions_per_cpu_second']:>10.0f}"
+                  f"{x['collisions_per_cpu_second']:>10.0f} {x['ns_per_event_cpu']:>9.0f}"
                   f"{'   <- default rule' if x['kind'] == 'default' else ''}")
         rows += scan + [r]
     load1 = os.getloadavg()

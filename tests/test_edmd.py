@@ -239,19 +239,152 @@ def test_trajectory_frames_at_physical_time_intervals_match_the_simulation(tmp_p
     assert np.max(np.abs(np.diff(unwrapped, axis=0))) < 10 * p.box_length
 
 
-def test_heap_orders_events_like_a_sort():
+def test_bucket_heap_orders_events_like_a_sort():
+    # the 4-ary heap (keys in the heap array, places in column Q_HPOS) against sorting
     rng = np.random.default_rng(3)
     n = 37
+    heap, hkey = np.zeros(n, np.int32), np.zeros(n)
+    where = np.full((n, 4), -1, np.int32)
     key = rng.random(n)
-    heap, hkey, hpos = np.zeros(n, np.int64), np.zeros(n), np.zeros(n, np.int64)
-    K.heap_build(heap, hkey, hpos, key)
-    for _ in range(500):
+    size = 0
+    for i in range(n):
+        size = K.heap_push(heap, hkey, where, K.Q_HPOS, size, i, key[i])
+    inside = np.ones(n, bool)
+    for _ in range(600):
         i = int(rng.integers(n))
-        key[i] = rng.random() * 2
-        K.heap_update(heap, hkey, hpos, key, i)
-        assert heap[0] == int(np.argmin(key)) and hkey[0] == key.min()
-        assert np.all(hpos[heap] == np.arange(n))
-        np.testing.assert_array_equal(hkey, key[heap])
+        if inside[i]:
+            size = K.heap_delete(heap, hkey, where, K.Q_HPOS, size, where[i, K.Q_HPOS])
+            inside[i] = False
+        else:
+            key[i] = rng.random() * 2
+            size = K.heap_push(heap, hkey, where, K.Q_HPOS, size, i, key[i])
+            inside[i] = True
+        assert size == inside.sum()
+        if size:
+            assert hkey[0] == key[inside].min() and key[heap[0]] == hkey[0]
+        assert np.all(where[heap[:size], K.Q_HPOS] == np.arange(size))
+        np.testing.assert_array_equal(hkey[:size], key[heap[:size]])
+
+
+def _queue(n, calendar):
+    TE = np.full((n, 2), np.inf)
+    QI = np.full((n, 4), -1, np.int32)
+    sh_id, sh_key = np.zeros(n, np.int32), np.full(n, np.inf)
+    qs = np.zeros(K.N_QS, np.int64)
+    qs[K.QS_NB] = K.cq_ring_slots(n)
+    bhead = np.full(qs[K.QS_NB] + 1, -1, np.int32)
+    g, counters = np.zeros(K.N_G), np.zeros(K.N_C, np.int64)
+    args = (TE, QI, sh_id, sh_key, bhead, qs, g)
+    if calendar:
+        return TE, args, qs, (lambda t: K.cq_build(t, *args, counters)), K.cq_top, K.cq_update
+    return TE, args, qs, (lambda t: K.gh_build(t, *args, counters)), K.gh_top, K.gh_update
+
+
+@pytest.mark.parametrize("calendar", [True, False])
+def test_event_queue_pops_in_time_order_through_updates_and_rescales(calendar):
+    # Like the event loop: pop the earliest event, give it a later time, move other
+    # particles' events (partners), now and then map every time t -> t_r + (t - t_r)/lambda
+    # (a rescale) and rebuild.  Heavy-tailed horizons fill the overflow list and leave
+    # empty stretches of buckets; some events are parked (inf).  The reference is the
+    # minimum of all times (ties: any particle of that time).
+    rng = np.random.default_rng(11)
+    n = 300
+    TE, args, qs, build, top, update = _queue(n, calendar)
+    now = 0.0
+
+    def horizon(size):
+        return rng.exponential(1.0, size) / rng.uniform(0.02, 1.0, size) ** 2
+
+    TE[:, 0] = now + horizon(n)
+    TE[rng.integers(n, size=5), 0] = np.inf
+    TE[:20, 0] = TE[20, 0]  # exact ties
+    build(now)
+    pops = 0
+    for step in range(6000):
+        i = top(*args)
+        finite = TE[:, 0][np.isfinite(TE[:, 0])]
+        if i < 0:
+            assert finite.size == 0
+            break
+        assert TE[i, 0] == finite.min() >= now
+        if calendar:
+            assert qs[K.QS_HN] + qs[K.QS_RING] + qs[K.QS_OVER] == finite.size
+        now = TE[i, 0]
+        pops += 1
+        TE[i, 0] = now + (0.0 if step % 97 == 0 else horizon(1)[0])  # sometimes "now" again
+        if step % 501 == 0:
+            TE[i, 0] = np.inf  # parked
+        update(i, *args)
+        for j in rng.integers(n, size=int(rng.integers(3))):  # partners re-predicted
+            if np.isfinite(TE[j, 0]) or rng.random() < 0.5:
+                TE[j, 0] = now + horizon(1)[0]
+                update(j, *args)
+        if step % 1000 == 999:
+            lam = rng.uniform(1.1, 1.5)
+            fin = np.isfinite(TE[:, 0])
+            TE[fin, 0] = now + (TE[fin, 0] - now) / lam
+            build(now)
+    assert pops == 6000
+
+
+def test_calendar_queue_reports_a_nan_time_at_the_top():
+    TE, args, qs, build, top, update = _queue(50, True)
+    TE[:, 0] = np.linspace(1.0, 9.0, 50)
+    build(0.0)
+    assert top(*args) == 0
+    TE[30, 0] = np.nan
+    update(30, *args)
+    i = top(*args)
+    assert i == 30 and np.isnan(TE[i, 0])  # the event loop stops with NONFINITE
+
+
+def test_fast_event_loop_follows_the_same_trajectory_as_a_plain_reference():
+    # Exactness check of the optimised loop: an elastic run against a direct O(N^2)
+    # reference integration of the same hard spheres (every pair, no cells, no queue):
+    # same collision sequence, positions and velocities to round-off.
+    L = 16.0
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, particles=40, density=40 / L**3,
+                       tracer_collisions=10, cell_size=3.2)
+    sim = EDMDSimulation(p, seed=4)
+    x, v = sim.unwrapped_positions(), sim.state.vel.copy()
+    t = 0.0
+    log = []
+    shifts = L * np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
+    for _ in range(30):  # reference: earliest pair collision by brute force over all images
+        best, bi, bj = np.inf, -1, -1
+        for a in range(39):
+            u = v[a + 1:] - v[a]
+            for shift in shifts:  # every image: a pair may approach through a farther one
+                d = x[a + 1:] - x[a]
+                d -= L * np.rint(d / L) + shift
+                b = np.einsum("ij,ij->i", d, u)
+                q = np.einsum("ij,ij->i", d, d) - 1.0
+                disc = b * b - np.einsum("ij,ij->i", u, u) * q
+                ok = (b < 0) & (disc > 0)
+                tau = np.where(ok, q / (-b + np.sqrt(np.where(ok, disc, 0.0))), np.inf)
+                k = int(np.argmin(tau))
+                if tau[k] < best:
+                    best, bi, bj = tau[k], a, a + 1 + k
+        x += v * best
+        t += best
+        d = x[bi] - x[bj]
+        d -= L * np.rint(d / L)
+        nn = d / np.linalg.norm(d)
+        dp = np.dot(v[bi] - v[bj], nn) * nn
+        v[bi] -= dp
+        v[bj] += dp
+        log.append((t, bi, bj))
+    rows = []
+    # (30 collisions of 40 spheres: round-off grows ~3x per collision, chaos; still < 1e-8 here)
+    sim.advance(collisions=30, on_events=lambda ev, tp: rows.append(
+        (ev.time.copy(), ev.tracer.copy())))
+    times = np.concatenate([r[0] for r in rows])
+    who = np.concatenate([r[1] for r in rows])
+    assert sim.collisions == 30 and times.size == 60
+    np.testing.assert_allclose(times[::2], [e[0] for e in log], rtol=1e-8)
+    assert [tuple(sorted(p)) for p in who.reshape(-1, 2)] == [(a, b) for _, a, b in log]
+    np.testing.assert_allclose(sim.unwrapped_positions(), x, atol=1e-7)
+    np.testing.assert_allclose(sim.state.vel, v, atol=1e-7)
 
 
 # ------------------------------------------------------------------------- CLI

@@ -1,17 +1,16 @@
 """Numba kernels of the event-driven hard-sphere MD (private; see ``edmd.simulation``).
 
-Event scheme (one event per particle, indexed 4-ary min-heap)
--------------------------------------------------------------
+Event scheme (one event per particle, calendar queue)
+-----------------------------------------------------
 Every particle ``i`` holds exactly one pending event, its earliest predicted
 one: a collision with a partner ``p`` (``ev_type = COLLISION``) or the
 crossing of a face of its cell (``CROSSING``).  ``ev_pcount[i]`` stores the
 partner's event counter at prediction time; the event is stale (and is simply
-re-predicted when it reaches the top of the heap) if the partner has collided
-since.  The heap holds the particles ordered by ``ev_time``.
+re-predicted when it is popped) if the partner has collided since.
 
-Particles are advanced lazily ("particle time"): ``pos[i]`` is the position
-at the particle's own time ``tloc[i]`` and is moved only when ``i`` takes part
-in an event.  ``pos`` stays in [0, L) up to round-off; ``img`` counts box
+Particles are advanced lazily ("particle time"): the position of ``i`` is the
+one at the particle's own time ``tloc[i]`` and is moved only when ``i`` takes
+part in an event.  Positions stay in [0, L) up to round-off; ``img`` counts box
 crossings, so the unwrapped position is ``pos + L*img``.
 
 Besides its event a particle keeps ``best_*``: the earliest collision found in
@@ -22,10 +21,43 @@ collision known to at least one of its two particles: the one that scanned
 last (with the other's current trajectory) found it, and anything it forgot
 is later than its stored best.
 
+Memory layout (what an event touches, in 64-byte cache lines)
+-------------------------------------------------------------
+``P`` (N, 8) float64, one 64-byte row per particle: x, y, z, tloc, vx, vy, vz,
+radius; a pair test reads one row of the partner (it read four lines of four
+arrays before).  ``IE`` (N, 16) int32, one row, read only by the particle's own
+events: its event (type, partner/face, partner count), the stored best collision
+(partner, count) and its cell (cx, cy, cz, linear index).  ``TE`` (N, 2):
+event and stored-best time.  What the events of *other* particles read stays in
+compact arrays that mostly sit in L2: ``count``, the doubly linked cell lists
+(``head``, ``nxt``, ``prv``) and the queue links ``QI``.  At N = 32000 this is
+28 % faster per event than separate arrays (A/B in one process); a per-cell
+array of members instead of linked lists was slower (its 2 MB of blocks do not
+stay in cache).  The hot helpers are inlined into the event loop
+(``inline="always"``): an out-of-line call passes every array as an exploded
+struct on the stack, and inlining made the loop 1.4x faster.
+
+Event queue: a calendar queue (Paul 2007, J. Comput. Phys. 221, 615; the
+scheme of DynamO)
+-------------------------------------------------------------------------
+Time is cut into buckets of width ``dt_b`` (about ``CQ_PER_BUCKET`` events
+each) numbered ``B = floor((t - t0)/dt_b)``.  The events of the current bucket
+``Bcur`` (and any below it) sit in a small 4-ary min-heap with the keys in the
+heap array; the events of the next ``nb - 1`` buckets are in unsorted doubly
+linked lists, one per ring slot ``B mod nb``; later ones in an overflow list,
+moved into the ring every ``nb`` buckets.  ``B`` is monotonic in t, so the
+pop order is exactly that of the times (ties in any order).  Insertion and
+removal are O(1), a pop O(log(events per bucket)).  A rescale (all times
+t -> t_r + (t - t_r)/lambda) rebuilds the queue from the mapped times (O(N),
+every ~10 collisions per particle); so does a new prediction of all events.
+At N = 32000 it is 9 % faster than one 4-ary heap of all particles (same
+at N = 2000; ``CALENDAR_QUEUE = False`` selects the heap), flat for 8 to 128
+events per bucket.
+
 Time is MD time.  Rescaling all velocities by lambda at time t maps every
-predicted time to t + (t_event - t)/lambda, monotonic, so the heap order is
-kept and no event is recomputed.  Physical HCS time: dt_phys = Lambda dt_md
-(Lambda = product of the factors so far, NOTES.md).
+predicted time to t + (t_event - t)/lambda (no event is recomputed).  Physical
+HCS time: dt_phys = Lambda dt_md (Lambda = product of the factors so far,
+NOTES.md).
 """
 
 from __future__ import annotations
@@ -34,11 +66,80 @@ import math
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 # The event loop allocates nothing: compiled without the reference-counting
 # runtime, so passing the state arrays down the call chain costs no atomic
-# increments (with NRT they took a quarter of the run time).
-_kernel = nb.njit(cache=True, _nrt=False)
+# increments (with NRT they took a quarter of the run time).  error_model
+# "numpy": a float division by zero gives inf/nan instead of a Python exception,
+# so the divisions carry no test-and-branch.
+_kernel = nb.njit(cache=True, _nrt=False, error_model="numpy")
+# Hot helpers inlined into the event loop at the Numba IR level: an out-of-line
+# call passes every array as an exploded struct (~10 words each) on the stack.
+_inline = nb.njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+
+
+
+@intrinsic
+def prefetch_row(typingctx, arr, i):
+    """Hint the CPU to fetch row i of a C array into the cache (llvm.prefetch; no effect on results)."""
+    sig = types.void(arr, i)
+
+    def codegen(context, builder, signature, args):
+        aryty, ity = signature.args
+        ary = context.make_array(aryty)(context, builder, args[0])
+        idx = context.cast(builder, args[1], ity, types.intp)
+        zero = context.get_constant(types.intp, 0)
+        inds = [idx] + [zero] * (aryty.ndim - 1)
+        ptr = cgutils.get_item_pointer2(context, builder, ary.data,
+                                        cgutils.unpack_tuple(builder, ary.shape),
+                                        cgutils.unpack_tuple(builder, ary.strides), aryty.layout,
+                                        inds, wraparound=False, boundscheck=False)
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0i8")
+        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3),
+                          ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+
+
+@intrinsic
+def prefetch_row(typingctx, arr, i):
+    """Hint the CPU to fetch row i of a C array into the cache (llvm.prefetch; no effect on results)."""
+    sig = types.void(arr, i)
+
+    def codegen(context, builder, signature, args):
+        aryty, ity = signature.args
+        ary = context.make_array(aryty)(context, builder, args[0])
+        idx = context.cast(builder, args[1], ity, types.intp)
+        zero = context.get_constant(types.intp, 0)
+        inds = [idx] + [zero] * (aryty.ndim - 1)
+        ptr = cgutils.get_item_pointer2(context, builder, ary.data,
+                                        cgutils.unpack_tuple(builder, ary.shape),
+                                        cgutils.unpack_tuple(builder, ary.strides), aryty.layout,
+                                        inds, wraparound=False, boundscheck=False)
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0i8")
+        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3),
+                          ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
 
 COLLISION = 0
 CROSSING = 1
@@ -65,10 +166,12 @@ G_T_E = 10         # time up to which the integrals are done
 G_E_REF = 11       # kinetic energy restored by a rescale
 G_RESCALE_AT = 12  # rescale when E_gas + E_tr < G_RESCALE_AT * G_E_REF
 G_VIRIAL_TR = 13   # virial of tracer-gas collisions only
-N_G = 14
+G_Q_T0 = 14        # calendar queue: time of bucket 0
+G_Q_INV = 15       # calendar queue: 1 / bucket width
+N_G = 16
 
 # Indices into the integer counters array.
-C_EVENTS = 0       # heap pops (all kinds, stale included)
+C_EVENTS = 0       # events popped (all kinds, stale included)
 C_COLL_GG = 1      # gas-gas collisions
 C_COLL_TG = 2      # tracer-gas collisions (distinct tracers)
 C_CROSS = 3        # cell crossings
@@ -79,18 +182,61 @@ C_STATUS_I = 7     # particle involved in a failure
 C_STATUS_J = 8
 C_ELASTIC_TC = 9   # collisions made elastic by the TC model
 C_FULL_SCANS = 10
-N_C = 11
+C_Q_REBUILDS = 11  # calendar-queue rebuilds (start, rescales, new predictions)
+N_C = 12
+
+# Columns of the particle row P.
+P_X = 0            # x, y, z: 0, 1, 2
+P_T = 3            # particle time tloc
+P_V = 4            # vx, vy, vz: 4, 5, 6
+P_R = 7            # radius
+# Columns of the integer row IE.
+E_TYPE = 0
+E_PARTNER = 1      # partner (collision) or face code axis*2 + (v > 0) (crossing)
+E_PCOUNT = 2       # partner's count at prediction
+B_PARTNER = 3      # stored best collision of the last full scan
+B_PCOUNT = 4
+E_CELL = 6         # cx, cy, cz, linear index: 6, 7, 8, 9
+N_IE = 16          # columns 10-15 unused (one 64-byte row)
+# Columns of the queue links QI (N, 4) int32.
+Q_LOC = 0          # ring slot (0..nb-1), nb = overflow, Q_IN_HEAP, Q_NONE
+Q_NEXT = 1
+Q_PREV = 2
+Q_HPOS = 3         # place in the bucket heap
+# Columns of TE.
+T_EV = 0
+T_BEST = 1
+
+# Calendar-queue scalars ``qs`` (int64).
+QS_HN = 0          # events in the bucket heap
+QS_BCUR = 1        # current bucket number
+QS_RLAST = 2       # bucket number at the last move of the overflow into the ring
+QS_NB = 3          # ring slots (a power of 2)
+QS_RING = 4        # events in the ring lists
+QS_OVER = 5        # events in the overflow list
+N_QS = 6
+Q_IN_HEAP = -1
+Q_NONE = -2
+#: mean events per bucket and span of the ring in mean event horizons (tuned, docs/edmd.md)
+CQ_PER_BUCKET = 32.0
+CQ_SPAN = 6.0
+_B_FAR = np.int64(1) << 62
 
 
-# The event queue: a 4-ary min-heap of particles keyed by their event time.
-# Keys live in the heap array itself (hkey[k] is the time of particle heap[k]),
-# so a level costs one cache line of children and no dependent load; four
-# children per node halve the depth of a binary heap.  ev_time[i] is the same
-# time indexed by particle.
+def cq_ring_slots(n):
+    """Ring size of the calendar queue for n particles: a power of 2 >= CQ_SPAN n / CQ_PER_BUCKET."""
+    want = max(16, int(math.ceil(CQ_SPAN * n / CQ_PER_BUCKET)))
+    return 1 << (want - 1).bit_length()
 
 
-@_kernel
-def heap_sift_up(heap, hkey, hpos, k):
+# ------------------------------------------------------------------ bucket heap
+# A 4-ary min-heap of particles with the keys in the heap array (hkey[k] is the
+# key of particle heap[k]; one cache line of children per level); the place of
+# particle i is pos[i, col].  Size n explicit (the array may be longer).
+
+
+@_inline
+def heap_sift_up(heap, hkey, pos, col, k):
     i = heap[k]
     key = hkey[k]
     while k > 0:
@@ -99,18 +245,17 @@ def heap_sift_up(heap, hkey, hpos, k):
             p = heap[parent]
             heap[k] = p
             hkey[k] = hkey[parent]
-            hpos[p] = k
+            pos[p, col] = k
             k = parent
         else:
             break
     heap[k] = i
     hkey[k] = key
-    hpos[i] = k
+    pos[i, col] = k
 
 
-@_kernel
-def heap_sift_down(heap, hkey, hpos, k):
-    n = heap.shape[0]
+@_inline
+def heap_sift_down(heap, hkey, pos, col, k, n):
     i = heap[k]
     key = hkey[k]
     while True:
@@ -129,38 +274,308 @@ def heap_sift_down(heap, hkey, hpos, k):
             h = heap[best]
             heap[k] = h
             hkey[k] = bk
-            hpos[h] = k
+            pos[h, col] = k
             k = best
         else:
             break
     heap[k] = i
     hkey[k] = key
-    hpos[i] = k
+    pos[i, col] = k
 
 
-@_kernel
-def heap_update(heap, hkey, hpos, ev_time, i):
-    """Give particle i the key ev_time[i] and restore the heap order."""
-    k = hpos[i]
-    old = hkey[k]
-    hkey[k] = ev_time[i]
-    if ev_time[i] < old:
-        heap_sift_up(heap, hkey, hpos, k)
+@_inline
+def heap_push(heap, hkey, pos, col, n, i, key):
+    """Insert particle i with key into a heap of size n (returns the new size)."""
+    heap[n] = i
+    hkey[n] = key
+    heap_sift_up(heap, hkey, pos, col, n)
+    return n + 1
+
+
+@_inline
+def heap_delete(heap, hkey, pos, col, n, k):
+    """Remove the element at place k from a heap of size n (returns the new size)."""
+    n -= 1
+    if k < n:
+        old = hkey[k]
+        heap[k] = heap[n]
+        hkey[k] = hkey[n]
+        pos[heap[k], col] = k
+        if hkey[k] < old:
+            heap_sift_up(heap, hkey, pos, col, k)
+        else:
+            heap_sift_down(heap, hkey, pos, col, k, n)
+    return n
+
+
+# --------------------------------------------------------------- calendar queue
+@_inline
+def _cq_bucket(key, g):
+    x = (key - g[G_Q_T0]) * g[G_Q_INV]
+    if x < 4.0e18:
+        return np.int64(math.floor(x))
+    return _B_FAR
+
+
+@_inline
+def _cq_link(i, slot, QI, bhead):
+    h = bhead[slot]
+    QI[i, Q_NEXT] = h
+    QI[i, Q_PREV] = -1
+    if h >= 0:
+        QI[h, Q_PREV] = i
+    bhead[slot] = i
+    QI[i, Q_LOC] = slot
+
+
+@_inline
+def _cq_unlink(i, slot, QI, bhead):
+    p = QI[i, Q_PREV]
+    nx = QI[i, Q_NEXT]
+    if p >= 0:
+        QI[p, Q_NEXT] = nx
     else:
-        heap_sift_down(heap, hkey, hpos, k)
+        bhead[slot] = nx
+    if nx >= 0:
+        QI[nx, Q_PREV] = p
+
+
+@_inline
+def cq_insert(i, TE, QI, sh_id, sh_key, bhead, qs, g):
+    """Queue particle i with its event time TE[i, 0] (not queued if infinite)."""
+    key = TE[i, T_EV]
+    if key != key:
+        # NaN: to the top, where the event loop reports it (NONFINITE)
+        qs[QS_HN] = heap_push(sh_id, sh_key, QI, Q_HPOS, qs[QS_HN], i, -np.inf)
+        QI[i, Q_LOC] = Q_IN_HEAP
+        return
+    if key == np.inf:
+        QI[i, Q_LOC] = Q_NONE
+        return
+    b = _cq_bucket(key, g)
+    bc = qs[QS_BCUR]
+    nbk = qs[QS_NB]
+    if b <= bc:
+        qs[QS_HN] = heap_push(sh_id, sh_key, QI, Q_HPOS, qs[QS_HN], i, key)
+        QI[i, Q_LOC] = Q_IN_HEAP
+    elif b < bc + nbk:
+        _cq_link(i, b & (nbk - 1), QI, bhead)
+        qs[QS_RING] += 1
+    else:
+        _cq_link(i, nbk, QI, bhead)
+        qs[QS_OVER] += 1
+
+
+@_inline
+def cq_remove(i, QI, sh_id, sh_key, bhead, qs):
+    loc = QI[i, Q_LOC]
+    if loc == Q_IN_HEAP:
+        qs[QS_HN] = heap_delete(sh_id, sh_key, QI, Q_HPOS, qs[QS_HN], QI[i, Q_HPOS])
+    elif loc >= 0:
+        _cq_unlink(i, loc, QI, bhead)
+        if loc == qs[QS_NB]:
+            qs[QS_OVER] -= 1
+        else:
+            qs[QS_RING] -= 1
+    QI[i, Q_LOC] = Q_NONE
+
+
+@_inline
+def cq_update(i, TE, QI, sh_id, sh_key, bhead, qs, g):
+    """Particle i has a new event time TE[i, 0]: move it in the queue."""
+    if QI[i, Q_LOC] == Q_IN_HEAP and QI[i, Q_HPOS] == 0:
+        key = TE[i, T_EV]
+        if key == key and key < np.inf and _cq_bucket(key, g) <= qs[QS_BCUR]:
+            # popped and back into the current bucket: one sift from the top
+            sh_key[0] = key
+            heap_sift_down(sh_id, sh_key, QI, Q_HPOS, 0, qs[QS_HN])
+            return
+    cq_remove(i, QI, sh_id, sh_key, bhead, qs)
+    cq_insert(i, TE, QI, sh_id, sh_key, bhead, qs, g)
 
 
 @_kernel
-def heap_build(heap, hkey, hpos, ev_time):
-    n = heap.shape[0]
+def _cq_from_overflow(TE, QI, sh_id, sh_key, bhead, qs, g):
+    """Move the overflow events that now fall in the ring [Bcur, Bcur + nb) there."""
+    nbk = qs[QS_NB]
+    bc = qs[QS_BCUR]
+    j = bhead[nbk]
+    while j >= 0:
+        nx = QI[j, Q_NEXT]
+        b = _cq_bucket(TE[j, T_EV], g)
+        if b < bc + nbk:
+            _cq_unlink(j, nbk, QI, bhead)
+            qs[QS_OVER] -= 1
+            if b <= bc:
+                qs[QS_HN] = heap_push(sh_id, sh_key, QI, Q_HPOS, qs[QS_HN], j, TE[j, T_EV])
+                QI[j, Q_LOC] = Q_IN_HEAP
+            else:
+                _cq_link(j, b & (nbk - 1), QI, bhead)
+                qs[QS_RING] += 1
+        j = nx
+    qs[QS_RLAST] = bc
+
+
+@_inline
+def cq_top(TE, QI, sh_id, sh_key, bhead, qs, g):
+    """The particle with the earliest event (-1 if none is queued); advances the buckets."""
+    nbk = qs[QS_NB]
+    while qs[QS_HN] == 0:
+        if qs[QS_RING] == 0:
+            if qs[QS_OVER] == 0:
+                return -1
+            # only far events left: jump to the earliest one's bucket
+            bmin = _B_FAR
+            j = bhead[nbk]
+            while j >= 0:
+                b = _cq_bucket(TE[j, T_EV], g)
+                if b < bmin:
+                    bmin = b
+                j = QI[j, Q_NEXT]
+            qs[QS_BCUR] = bmin
+            _cq_from_overflow(TE, QI, sh_id, sh_key, bhead, qs, g)
+            if qs[QS_HN] > 0:
+                break
+            continue
+        qs[QS_BCUR] += 1
+        if qs[QS_BCUR] >= qs[QS_RLAST] + nbk:
+            _cq_from_overflow(TE, QI, sh_id, sh_key, bhead, qs, g)
+        slot = qs[QS_BCUR] & (nbk - 1)
+        j = bhead[slot]
+        if j >= 0:
+            n = qs[QS_HN]
+            while j >= 0:
+                nx = QI[j, Q_NEXT]
+                n = heap_push(sh_id, sh_key, QI, Q_HPOS, n, j, TE[j, T_EV])
+                QI[j, Q_LOC] = Q_IN_HEAP
+                qs[QS_RING] -= 1
+                j = nx
+            bhead[slot] = -1
+            qs[QS_HN] = n
+    return sh_id[0]
+
+
+@_kernel
+def cq_build(t, TE, QI, sh_id, sh_key, bhead, qs, g, counters):
+    """(Re)build the queue from the event times TE[:, 0] >= t; bucket width from their spread."""
+    n = TE.shape[0]
+    nbk = qs[QS_NB]
+    s = 0.0
+    nf = 0
     for i in range(n):
-        heap[i] = i
-        hkey[i] = ev_time[i]
-        hpos[i] = i
+        k = TE[i, T_EV]
+        if k < np.inf:
+            s += k - t
+            nf += 1
+    width = s / nf * CQ_PER_BUCKET / nf if nf > 0 else 1.0
+    if not (width > 0.0 and width < np.inf):
+        width = 1.0
+    g[G_Q_T0] = t
+    g[G_Q_INV] = 1.0 / width
+    for b in range(nbk + 1):
+        bhead[b] = -1
+    qs[QS_HN] = 0
+    qs[QS_BCUR] = 0
+    qs[QS_RLAST] = 0
+    qs[QS_RING] = 0
+    qs[QS_OVER] = 0
+    for i in range(n):
+        cq_insert(i, TE, QI, sh_id, sh_key, bhead, qs, g)
+    counters[C_Q_REBUILDS] += 1
+
+
+# ------------------------------------------------------- plain heap (alternative)
+# All N particles in one 4-ary heap (sh_id/sh_key, size N), as before the calendar
+# queue; an infinite key parks a particle.  Same interface as cq_*.
+@_inline
+def _heap_key(key):
+    return -np.inf if key != key else key
+
+
+@_inline
+def gh_top(TE, QI, sh_id, sh_key, bhead, qs, g):
+    if qs[QS_HN] == 0 or sh_key[0] == np.inf:
+        return -1
+    return sh_id[0]
+
+
+@_inline
+def gh_update(i, TE, QI, sh_id, sh_key, bhead, qs, g):
+    k = QI[i, Q_HPOS]
+    old = sh_key[k]
+    key = _heap_key(TE[i, T_EV])
+    sh_key[k] = key
+    if key < old:
+        heap_sift_up(sh_id, sh_key, QI, Q_HPOS, k)
+    else:
+        heap_sift_down(sh_id, sh_key, QI, Q_HPOS, k, qs[QS_HN])
+
+
+@_inline
+def gh_remove(i, QI, sh_id, sh_key, bhead, qs):
+    k = QI[i, Q_HPOS]
+    sh_key[k] = np.inf
+    heap_sift_down(sh_id, sh_key, QI, Q_HPOS, k, qs[QS_HN])
+
+
+@_kernel
+def gh_build(t, TE, QI, sh_id, sh_key, bhead, qs, g, counters):
+    n = TE.shape[0]
+    for i in range(n):
+        sh_id[i] = i
+        sh_key[i] = _heap_key(TE[i, T_EV])
+        QI[i, Q_HPOS] = i
     for k in range((n - 2) // 4, -1, -1):
-        heap_sift_down(heap, hkey, hpos, k)
+        heap_sift_down(sh_id, sh_key, QI, Q_HPOS, k, n)
+    qs[QS_HN] = n
+    counters[C_Q_REBUILDS] += 1
 
 
+#: the event queue of the event loop: calendar queue (True) or one heap of all particles
+CALENDAR_QUEUE = True
+
+
+@_inline
+def q_top(TE, QI, sh_id, sh_key, bhead, qs, g):
+    if CALENDAR_QUEUE:
+        return cq_top(TE, QI, sh_id, sh_key, bhead, qs, g)
+    return gh_top(TE, QI, sh_id, sh_key, bhead, qs, g)
+
+
+@_inline
+def q_update(i, TE, QI, sh_id, sh_key, bhead, qs, g):
+    if CALENDAR_QUEUE:
+        cq_update(i, TE, QI, sh_id, sh_key, bhead, qs, g)
+    else:
+        gh_update(i, TE, QI, sh_id, sh_key, bhead, qs, g)
+
+
+@_inline
+def q_remove(i, QI, sh_id, sh_key, bhead, qs):
+    if CALENDAR_QUEUE:
+        cq_remove(i, QI, sh_id, sh_key, bhead, qs)
+    else:
+        gh_remove(i, QI, sh_id, sh_key, bhead, qs)
+
+
+@_kernel
+def q_build(t, TE, QI, sh_id, sh_key, bhead, qs, g, counters):
+    if CALENDAR_QUEUE:
+        cq_build(t, TE, QI, sh_id, sh_key, bhead, qs, g, counters)
+    else:
+        gh_build(t, TE, QI, sh_id, sh_key, bhead, qs, g, counters)
+
+
+@_kernel
+def next_event_time(TE, QI, sh_id, sh_key, bhead, qs, g):
+    """Time of the earliest pending event (inf if none)."""
+    i = q_top(TE, QI, sh_id, sh_key, bhead, qs, g)
+    if i < 0:
+        return np.inf
+    return TE[i, T_EV]
+
+
+# --------------------------------------------------------------------- cells
 @_kernel
 def cell_index(x, w, m):
     c = int(x / w)
@@ -172,66 +587,69 @@ def cell_index(x, w, m):
 
 
 @_kernel
-def build_cells(pos, w, m, cell, head, nxt, prv):
+def build_cells(P, w, m, IE, head, nxt, prv):
     head[:] = -1
-    n = pos.shape[0]
+    n = P.shape[0]
     for i in range(n):
-        cx = cell_index(pos[i, 0], w, m)
-        cy = cell_index(pos[i, 1], w, m)
-        cz = cell_index(pos[i, 2], w, m)
+        cx = cell_index(P[i, 0], w, m)
+        cy = cell_index(P[i, 1], w, m)
+        cz = cell_index(P[i, 2], w, m)
         c = (cx * m + cy) * m + cz
-        cell[i, 0] = cx
-        cell[i, 1] = cy
-        cell[i, 2] = cz
-        cell[i, 3] = c
+        IE[i, E_CELL] = cx
+        IE[i, E_CELL + 1] = cy
+        IE[i, E_CELL + 2] = cz
+        IE[i, E_CELL + 3] = c
         prv[i] = -1
-        nxt[i] = head[c]
-        if head[c] >= 0:
-            prv[head[c]] = i
+        h = head[c]
+        nxt[i] = h
+        if h >= 0:
+            prv[h] = i
         head[c] = i
 
 
-@_kernel
-def _cell_remove(i, cell, head, nxt, prv):
-    c = cell[i, 3]
-    if prv[i] >= 0:
-        nxt[prv[i]] = nxt[i]
+@_inline
+def _cell_remove(i, c, head, nxt, prv):
+    p = prv[i]
+    nx = nxt[i]
+    if p >= 0:
+        nxt[p] = nx
     else:
-        head[c] = nxt[i]
-    if nxt[i] >= 0:
-        prv[nxt[i]] = prv[i]
+        head[c] = nx
+    if nx >= 0:
+        prv[nx] = p
 
 
-@_kernel
-def _cell_insert(i, c, cell, head, nxt, prv):
-    cell[i, 3] = c
+@_inline
+def _cell_insert(i, c, IE, head, nxt, prv):
+    IE[i, E_CELL + 3] = c
     prv[i] = -1
-    nxt[i] = head[c]
-    if head[c] >= 0:
-        prv[head[c]] = i
+    h = head[c]
+    nxt[i] = h
+    if h >= 0:
+        prv[h] = i
     head[c] = i
 
 
-@_kernel
-def _scan(i, t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L,
-          lo0, hi0, lo1, hi1, lo2, hi2, tmin, pmin):
+# ------------------------------------------------------------------ prediction
+@_inline
+def _scan(i, t, P, kind, IE, head, nxt, m, L, lo0, hi0, lo1, hi1, lo2, hi2, tmin, pmin):
     """Earliest collision of ``i`` after ``t`` with particles in a block of neighbour cells.
 
     The block is given as offsets ``lo_k..hi_k`` along the three axes, relative to
     ``i``'s cell.
     Returns (time from t, partner) improved over (tmin, pmin).
     """
-    cx = cell[i, 0]
-    cy = cell[i, 1]
-    cz = cell[i, 2]
-    dti = t - tloc[i]
-    xi0 = pos[i, 0] + vel[i, 0] * dti
-    xi1 = pos[i, 1] + vel[i, 1] * dti
-    xi2 = pos[i, 2] + vel[i, 2] * dti
-    vi0 = vel[i, 0]
-    vi1 = vel[i, 1]
-    vi2 = vel[i, 2]
-    ri = rad[i]
+    cx = IE[i, E_CELL]
+    cy = IE[i, E_CELL + 1]
+    cz = IE[i, E_CELL + 2]
+    dti = t - P[i, P_T]
+    vi0 = P[i, 4]
+    vi1 = P[i, 5]
+    vi2 = P[i, 6]
+    xi0 = P[i, 0] + vi0 * dti
+    xi1 = P[i, 1] + vi1 * dti
+    xi2 = P[i, 2] + vi2 * dti
+    ri = P[i, P_R]
     ki = kind[i]
     for dx in range(lo0, hi0 + 1):
         nx = cx + dx
@@ -251,6 +669,7 @@ def _scan(i, t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L,
             elif ny >= m:
                 ny -= m
                 sy = L
+            base = (nx * m + ny) * m
             for dz in range(lo2, hi2 + 1):
                 nz = cz + dz
                 sz = 0.0
@@ -260,19 +679,22 @@ def _scan(i, t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L,
                 elif nz >= m:
                     nz -= m
                     sz = L
-                j = head[(nx * m + ny) * m + nz]
+                j = head[base + nz]
                 while j >= 0:
                     if j != i and not (ki == 1 and kind[j] == 1):
-                        dtj = t - tloc[j]
-                        d0 = pos[j, 0] + vel[j, 0] * dtj + sx - xi0
-                        d1 = pos[j, 1] + vel[j, 1] * dtj + sy - xi1
-                        d2 = pos[j, 2] + vel[j, 2] * dtj + sz - xi2
-                        u0 = vel[j, 0] - vi0
-                        u1 = vel[j, 1] - vi1
-                        u2 = vel[j, 2] - vi2
+                        dtj = t - P[j, P_T]
+                        vj0 = P[j, 4]
+                        vj1 = P[j, 5]
+                        vj2 = P[j, 6]
+                        d0 = P[j, 0] + vj0 * dtj + sx - xi0
+                        d1 = P[j, 1] + vj1 * dtj + sy - xi1
+                        d2 = P[j, 2] + vj2 * dtj + sz - xi2
+                        u0 = vj0 - vi0
+                        u1 = vj1 - vi1
+                        u2 = vj2 - vi2
                         b = d0 * u0 + d1 * u1 + d2 * u2
                         if b < 0.0:
-                            s = ri + rad[j]
+                            s = ri + P[j, P_R]
                             q = d0 * d0 + d1 * d1 + d2 * d2 - s * s
                             u2s = u0 * u0 + u1 * u1 + u2 * u2
                             disc = b * b - u2s * q
@@ -287,19 +709,16 @@ def _scan(i, t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L,
     return tmin, pmin
 
 
-@_kernel
-def _crossing(i, t, pos, vel, tloc, cell, m, w):
+@_inline
+def _crossing(i, t, P, IE, w):
     """Time from t to the exit of ``i`` from its cell, and the face code axis*2 + (v > 0)."""
-    cc0 = cell[i, 0]
-    cc1 = cell[i, 1]
-    cc2 = cell[i, 2]
-    dti = t - tloc[i]
+    dti = t - P[i, P_T]
     best = np.inf
     code = -1
     for a in range(3):
-        cc = cc0 if a == 0 else (cc1 if a == 1 else cc2)
-        v = vel[i, a]
-        x = pos[i, a] + v * dti
+        cc = IE[i, E_CELL + a]
+        v = P[i, P_V + a]
+        x = P[i, a] + v * dti
         if v > 0.0:
             tau = ((cc + 1) * w - x) / v
             face = 2 * a + 1
@@ -316,53 +735,47 @@ def _crossing(i, t, pos, vel, tloc, cell, m, w):
     return best, code
 
 
-@_kernel
-def _set_event(i, t, tcoll, partner, tcross, face, ev_time, ev_type, ev_partner, ev_pcount,
-               count):
+@_inline
+def _set_event(i, t, tcoll, partner, tcross, face, TE, IE, count):
     if partner >= 0 and tcoll <= tcross:
-        ev_time[i] = t + tcoll
-        ev_type[i] = COLLISION
-        ev_partner[i] = partner
-        ev_pcount[i] = count[partner]
+        TE[i, T_EV] = t + tcoll
+        IE[i, E_TYPE] = COLLISION
+        IE[i, E_PARTNER] = partner
+        IE[i, E_PCOUNT] = count[partner]
     elif face >= 0:
-        ev_time[i] = t + tcross
-        ev_type[i] = CROSSING
-        ev_partner[i] = face
-        ev_pcount[i] = 0
+        TE[i, T_EV] = t + tcross
+        IE[i, E_TYPE] = CROSSING
+        IE[i, E_PARTNER] = face
+        IE[i, E_PCOUNT] = 0
     else:
-        ev_time[i] = np.inf
-        ev_type[i] = NO_EVENT
-        ev_partner[i] = -1
-        ev_pcount[i] = 0
+        TE[i, T_EV] = np.inf
+        IE[i, E_TYPE] = NO_EVENT
+        IE[i, E_PARTNER] = -1
+        IE[i, E_PCOUNT] = 0
 
 
-@_kernel
-def predict_full(i, t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L, w, count,
-                 ev_time, ev_type, ev_partner, ev_pcount, best_time, best_partner, best_pcount):
-    tcoll, p = _scan(i, t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L,
-                     -1, 1, -1, 1, -1, 1, np.inf, -1)
+@_inline
+def predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w):
+    tcoll, p = _scan(i, t, P, kind, IE, head, nxt, m, L, -1, 1, -1, 1, -1, 1, np.inf, -1)
     if p >= 0:
-        best_time[i] = t + tcoll
-        best_partner[i] = p
-        best_pcount[i] = count[p]
+        TE[i, T_BEST] = t + tcoll
+        IE[i, B_PARTNER] = p
+        IE[i, B_PCOUNT] = count[p]
     else:
-        best_time[i] = np.inf
-        best_partner[i] = -1
-        best_pcount[i] = 0
-    tcross, face = _crossing(i, t, pos, vel, tloc, cell, m, w)
-    _set_event(i, t, tcoll, p, tcross, face, ev_time, ev_type, ev_partner, ev_pcount, count)
+        TE[i, T_BEST] = np.inf
+        IE[i, B_PARTNER] = -1
+        IE[i, B_PCOUNT] = 0
+    tcross, face = _crossing(i, t, P, IE, w)
+    _set_event(i, t, tcoll, p, tcross, face, TE, IE, count)
 
 
-@_kernel
-def predict_after_crossing(i, t, face, pos, vel, tloc, rad, kind, cell, head, nxt, m, L, w,
-                           count, ev_time, ev_type, ev_partner, ev_pcount,
-                           best_time, best_partner, best_pcount):
+@_inline
+def predict_after_crossing(i, t, face, P, kind, count, IE, TE, head, nxt, m, L, w):
     """Re-predict ``i`` after it entered a new cell through ``face``; True if a full scan was needed."""
     # No stored collision means none with any old neighbour: nothing was forgotten.
-    p = best_partner[i]
-    if p >= 0 and count[p] != best_pcount[i]:
-        predict_full(i, t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L, w, count,
-                     ev_time, ev_type, ev_partner, ev_pcount, best_time, best_partner, best_pcount)
+    p = IE[i, B_PARTNER]
+    if p >= 0 and count[p] != IE[i, B_PCOUNT]:
+        predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w)
         return True
     a = face >> 1
     s = 1 if (face & 1) else -1
@@ -376,28 +789,26 @@ def predict_after_crossing(i, t, face, pos, vel, tloc, rad, kind, cell, head, nx
     else:
         lo2 = s
         hi2 = s
-    tstored = best_time[i] - t
+    tstored = TE[i, T_BEST] - t
     if tstored < 0.0:
         tstored = 0.0
-    tcoll, q = _scan(i, t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L,
-                     lo0, hi0, lo1, hi1, lo2, hi2, tstored, p)
+    tcoll, q = _scan(i, t, P, kind, IE, head, nxt, m, L, lo0, hi0, lo1, hi1, lo2, hi2,
+                     tstored, p)
     if q != p:
-        best_time[i] = t + tcoll
-        best_partner[i] = q
-        best_pcount[i] = count[q]
-    tcross, fc = _crossing(i, t, pos, vel, tloc, cell, m, w)
-    _set_event(i, t, tcoll, q, tcross, fc, ev_time, ev_type, ev_partner, ev_pcount, count)
+        TE[i, T_BEST] = t + tcoll
+        IE[i, B_PARTNER] = q
+        IE[i, B_PCOUNT] = count[q]
+    tcross, fc = _crossing(i, t, P, IE, w)
+    _set_event(i, t, tcoll, q, tcross, fc, TE, IE, count)
     return False
 
 
 @_kernel
-def initialise_events(pos, vel, tloc, rad, kind, cell, head, nxt, m, L, w, count, t,
-                      ev_time, ev_type, ev_partner, ev_pcount, best_time, best_partner,
-                      best_pcount, heap, hkey, hpos):
-    for i in range(pos.shape[0]):
-        predict_full(i, t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L, w, count,
-                     ev_time, ev_type, ev_partner, ev_pcount, best_time, best_partner, best_pcount)
-    heap_build(heap, hkey, hpos, ev_time)
+def initialise_events(P, kind, count, IE, TE, head, nxt, m, L, w, t,
+                      QI, sh_id, sh_key, bhead, qs, g, counters):
+    for i in range(P.shape[0]):
+        predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w)
+    q_build(t, TE, QI, sh_id, sh_key, bhead, qs, g, counters)
 
 
 @_kernel
@@ -406,6 +817,19 @@ def kinetic_energies(vel, mass, kind):
     et = 0.0
     for i in range(vel.shape[0]):
         e = 0.5 * mass[i] * (vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
+        if kind[i] == 1:
+            et += e
+        else:
+            eg += e
+    return eg, et
+
+
+@_kernel
+def _kinetic_energies_P(P, mass, kind):
+    eg = 0.0
+    et = 0.0
+    for i in range(P.shape[0]):
+        e = 0.5 * mass[i] * (P[i, 4] ** 2 + P[i, 5] ** 2 + P[i, 6] ** 2)
         if kind[i] == 1:
             et += e
         else:
@@ -424,29 +848,30 @@ def _integrate_to(t, g):
 
 
 @_kernel
-def _rescale(t, pos, vel, tloc, mass, kind, ev_time, best_time, t_last, heap, hkey, g, counters):
-    """Multiply every velocity by lambda so that the kinetic energy is E_ref again."""
-    n = pos.shape[0]
+def _rescale(t, P, mass, kind, TE, t_last, g, counters):
+    """Multiply every velocity by lambda so that the kinetic energy is E_ref again.
+
+    Maps every event and stored-best time; the caller rebuilds the queue.
+    """
+    n = P.shape[0]
     for i in range(n):
-        dt = t - tloc[i]
-        pos[i, 0] += vel[i, 0] * dt
-        pos[i, 1] += vel[i, 1] * dt
-        pos[i, 2] += vel[i, 2] * dt
-        tloc[i] = t
-    eg, et = kinetic_energies(vel, mass, kind)
+        dt = t - P[i, P_T]
+        P[i, 0] += P[i, 4] * dt
+        P[i, 1] += P[i, 5] * dt
+        P[i, 2] += P[i, 6] * dt
+        P[i, P_T] = t
+    eg, et = _kinetic_energies_P(P, mass, kind)
     lam = math.sqrt(g[G_E_REF] / (eg + et))
     inv = 1.0 / lam
     for i in range(n):
-        vel[i, 0] *= lam
-        vel[i, 1] *= lam
-        vel[i, 2] *= lam
-        if ev_time[i] < np.inf:
-            ev_time[i] = t + (ev_time[i] - t) * inv
-        if best_time[i] < np.inf:
-            best_time[i] = t + (best_time[i] - t) * inv
+        P[i, 4] *= lam
+        P[i, 5] *= lam
+        P[i, 6] *= lam
+        if TE[i, T_EV] < np.inf:
+            TE[i, T_EV] = t + (TE[i, T_EV] - t) * inv
+        if TE[i, T_BEST] < np.inf:
+            TE[i, T_BEST] = t + (TE[i, T_BEST] - t) * inv
         t_last[i] = t - (t - t_last[i]) * inv
-    for k in range(n):
-        hkey[k] = ev_time[heap[k]]
     g[G_TP0] = g[G_TP0] + g[G_LAMBDA] * (t - g[G_TM0])
     g[G_TM0] = t
     g[G_LAMBDA] *= lam
@@ -459,30 +884,48 @@ def _rescale(t, pos, vel, tloc, mass, kind, ev_time, best_time, t_last, heap, hk
     pz = 0.0
     mt = 0.0
     for i in range(n):
-        px += mass[i] * vel[i, 0]
-        py += mass[i] * vel[i, 1]
-        pz += mass[i] * vel[i, 2]
+        px += mass[i] * P[i, 4]
+        py += mass[i] * P[i, 5]
+        pz += mass[i] * P[i, 6]
         mt += mass[i]
-    eg, et = kinetic_energies(vel, mass, kind)
+    eg, et = _kinetic_energies_P(P, mass, kind)
     drift = (px * px + py * py + pz * pz) / mt
     shifted = drift > 1e-20 * 2.0 * (eg + et)
     if shifted:
         for i in range(n):
-            vel[i, 0] -= px / mt
-            vel[i, 1] -= py / mt
-            vel[i, 2] -= pz / mt
-        eg, et = kinetic_energies(vel, mass, kind)
+            P[i, 4] -= px / mt
+            P[i, 5] -= py / mt
+            P[i, 6] -= pz / mt
+        eg, et = _kinetic_energies_P(P, mass, kind)
     g[G_E_GAS] = eg
     g[G_E_TR] = et
     counters[C_RESCALES] += 1
     return shifted
 
 
+@_inline
+def _prefetch_next(P, IE, TE, sh_id, sh_key, qs):
+    """Fetch the rows of the next few events' particles (the front of the bucket heap).
+
+    A hint only (no effect on results): their cache misses overlap the present
+    event.  (Also fetching the rows of the particles the next scan will test was
+    measured slower, 837 vs 761 ns per event: the extra walk of the cell lists
+    costs more than it hides.)
+    """
+    hn = qs[QS_HN]
+    if hn < 2:
+        return
+    last = hn - 1 if hn - 1 < 4 else 4
+    for q in range(1, last + 1):
+        pj = sh_id[q]
+        prefetch_row(P, pj)
+        prefetch_row(IE, pj)
+        prefetch_row(TE, pj)
+
+
 @_kernel
-def run_events(pos, img, vel, tloc, mass, rad, kind, tracer_id, count,
-               cell, head, nxt, prv, m, L, w,
-               ev_time, ev_type, ev_partner, ev_pcount, best_time, best_partner, best_pcount,
-               heap, hkey, hpos, t_last, fast,
+def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, L, w,
+               QI, sh_id, sh_key, bhead, qs, t_last, fast,
                alpha_gg, alpha_tg, t_c, collapse_dt, collapse_count,
                g, counters,
                out_tracer, out_time, out_pos, out_vpre, out_vpost, out_tphys, n_out_start,
@@ -505,8 +948,15 @@ def run_events(pos, img, vel, tloc, mass, rad, kind, tracer_id, count,
     counters[C_STATUS] = OK
     tlim = min(t_stop_md, g[G_TM0] + (t_stop_phys - g[G_TP0]) / g[G_LAMBDA])
     while True:
-        i = heap[0]
-        t = ev_time[i]
+        i = q_top(TE, QI, sh_id, sh_key, bhead, qs, g)
+        if i < 0:
+            # nothing can happen any more (every particle at rest and alone)
+            if tlim < np.inf:
+                _integrate_to(tlim, g)
+                g[G_T] = tlim
+            break
+        t = TE[i, T_EV]
+        _prefetch_next(P, IE, TE, sh_id, sh_key, qs)
         if not (t >= g[G_T]):
             counters[C_STATUS] = NONFINITE
             counters[C_STATUS_I] = i
@@ -521,33 +971,70 @@ def run_events(pos, img, vel, tloc, mass, rad, kind, tracer_id, count,
         if nout + 2 > cap:
             break
         counters[C_EVENTS] += 1
-        et = ev_type[i]
-        if et == COLLISION:
-            j = ev_partner[i]
-            if count[j] != ev_pcount[i]:
+        et = IE[i, E_TYPE]
+        if et == CROSSING:
+            face = IE[i, E_PARTNER]
+            a = face >> 1
+            up = face & 1
+            ca = IE[i, E_CELL + a]
+            c = IE[i, E_CELL + 3]
+            # the linear index (cx m + cy) m + cz moves by +-1, +-m or +-m^2 (periodic wrap)
+            stride = 1 if a == 2 else (m if a == 1 else m * m)
+            if up:
+                ca += 1
+                c += stride
+                if ca == m:
+                    ca = 0
+                    c -= m * stride
+            else:
+                ca -= 1
+                c -= stride
+                if ca < 0:
+                    ca = m - 1
+                    c += m * stride
+            counters[C_CROSS] += 1
+            dt = t - P[i, P_T]
+            P[i, 0] += P[i, 4] * dt
+            P[i, 1] += P[i, 5] * dt
+            P[i, 2] += P[i, 6] * dt
+            P[i, P_T] = t
+            if up:
+                if ca == 0:
+                    P[i, a] -= L
+                    img[i, a] += 1
+            elif ca == m - 1:
+                P[i, a] += L
+                img[i, a] -= 1
+            _cell_remove(i, IE[i, E_CELL + 3], head, nxt, prv)
+            IE[i, E_CELL + a] = ca
+            _cell_insert(i, c, IE, head, nxt, prv)
+            if predict_after_crossing(i, t, face, P, kind, count, IE, TE, head, nxt, m, L, w):
+                counters[C_FULL_SCANS] += 1
+            q_update(i, TE, QI, sh_id, sh_key, bhead, qs, g)
+        elif et == COLLISION:
+            j = np.int64(IE[i, E_PARTNER])
+            if count[j] != IE[i, E_PCOUNT]:
                 counters[C_STALE] += 1
                 counters[C_FULL_SCANS] += 1
-                predict_full(i, t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L, w, count,
-                             ev_time, ev_type, ev_partner, ev_pcount, best_time, best_partner,
-                             best_pcount)
-                heap_update(heap, hkey, hpos, ev_time, i)
+                predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w)
+                q_update(i, TE, QI, sh_id, sh_key, bhead, qs, g)
                 continue
             g[G_T] = t
             _integrate_to(t, g)
             # advance both to contact
             for a in range(3):
-                pos[i, a] += vel[i, a] * (t - tloc[i])
-                pos[j, a] += vel[j, a] * (t - tloc[j])
-            tloc[i] = t
-            tloc[j] = t
-            d0 = pos[i, 0] - pos[j, 0]
-            d1 = pos[i, 1] - pos[j, 1]
-            d2 = pos[i, 2] - pos[j, 2]
+                P[i, a] += P[i, P_V + a] * (t - P[i, P_T])
+                P[j, a] += P[j, P_V + a] * (t - P[j, P_T])
+            P[i, P_T] = t
+            P[j, P_T] = t
+            d0 = P[i, 0] - P[j, 0]
+            d1 = P[i, 1] - P[j, 1]
+            d2 = P[i, 2] - P[j, 2]
             d0 -= L * np.rint(d0 / L)
             d1 -= L * np.rint(d1 / L)
             d2 -= L * np.rint(d2 / L)
             dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            sij = rad[i] + rad[j]
+            sij = P[i, P_R] + P[j, P_R]
             if dist < sij * (1.0 - 1e-6):
                 counters[C_STATUS] = OVERLAP
                 counters[C_STATUS_I] = i
@@ -556,8 +1043,8 @@ def run_events(pos, img, vel, tloc, mass, rad, kind, tracer_id, count,
             n0 = d0 / dist
             n1 = d1 / dist
             n2 = d2 / dist
-            gn = (vel[i, 0] - vel[j, 0]) * n0 + (vel[i, 1] - vel[j, 1]) * n1 \
-                + (vel[i, 2] - vel[j, 2]) * n2
+            gn = (P[i, 4] - P[j, 4]) * n0 + (P[i, 5] - P[j, 5]) * n1 \
+                + (P[i, 6] - P[j, 6]) * n2
             tracer_pair = kind[i] == 1 or kind[j] == 1
             a_ij = alpha_tg if tracer_pair else alpha_gg
             # TC model (Luding & McNamara): elastic if either collided less than t_c ago
@@ -565,7 +1052,8 @@ def run_events(pos, img, vel, tloc, mass, rad, kind, tracer_id, count,
                 a_ij = 1.0
                 counters[C_ELASTIC_TC] += 1
             # inelastic-collapse watch: runs of collisions closer than collapse_dt
-            for p in (i, j):
+            for side in range(2):
+                p = i if side == 0 else j
                 if t - t_last[p] < collapse_dt:
                     fast[p] += 1
                 else:
@@ -590,20 +1078,20 @@ def run_events(pos, img, vel, tloc, mass, rad, kind, tracer_id, count,
                     out_tracer[nout] = tid
                     out_time[nout] = t
                     for a in range(3):
-                        out_pos[nout, a] = pos[p, a] + L * img[p, a]
-                        out_vpre[nout, a] = vel[p, a]
+                        out_pos[nout, a] = P[p, a] + L * img[p, a]
+                        out_vpre[nout, a] = P[p, P_V + a]
                     out_tphys[nout] = g[G_TP0] + g[G_LAMBDA] * (t - g[G_TM0])
                     nout += 1
-            ei = 0.5 * mi * (vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
-            ej = 0.5 * mj * (vel[j, 0] ** 2 + vel[j, 1] ** 2 + vel[j, 2] ** 2)
-            vel[i, 0] -= dp / mi * n0
-            vel[i, 1] -= dp / mi * n1
-            vel[i, 2] -= dp / mi * n2
-            vel[j, 0] += dp / mj * n0
-            vel[j, 1] += dp / mj * n1
-            vel[j, 2] += dp / mj * n2
-            ei2 = 0.5 * mi * (vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
-            ej2 = 0.5 * mj * (vel[j, 0] ** 2 + vel[j, 1] ** 2 + vel[j, 2] ** 2)
+            ei = 0.5 * mi * (P[i, 4] ** 2 + P[i, 5] ** 2 + P[i, 6] ** 2)
+            ej = 0.5 * mj * (P[j, 4] ** 2 + P[j, 5] ** 2 + P[j, 6] ** 2)
+            P[i, 4] -= dp / mi * n0
+            P[i, 5] -= dp / mi * n1
+            P[i, 6] -= dp / mi * n2
+            P[j, 4] += dp / mj * n0
+            P[j, 5] += dp / mj * n1
+            P[j, 6] += dp / mj * n2
+            ei2 = 0.5 * mi * (P[i, 4] ** 2 + P[i, 5] ** 2 + P[i, 6] ** 2)
+            ej2 = 0.5 * mj * (P[j, 4] ** 2 + P[j, 5] ** 2 + P[j, 6] ** 2)
             if kind[i] == 1:
                 g[G_E_TR] += ei2 - ei
             else:
@@ -618,11 +1106,11 @@ def run_events(pos, img, vel, tloc, mass, rad, kind, tracer_id, count,
             if wrote_j:
                 k -= 1
                 for a in range(3):
-                    out_vpost[k, a] = vel[j, a]
+                    out_vpost[k, a] = P[j, P_V + a]
             if wrote_i:
                 k -= 1
                 for a in range(3):
-                    out_vpost[k, a] = vel[i, a]
+                    out_vpost[k, a] = P[i, P_V + a]
             if tracer_pair:
                 counters[C_COLL_TG] += 1
                 g[G_VIRIAL_TR] += sij * abs(dp)
@@ -636,15 +1124,11 @@ def run_events(pos, img, vel, tloc, mass, rad, kind, tracer_id, count,
                 counters[C_STATUS_J] = j
                 # keep a consistent state: re-predict before leaving
             counters[C_FULL_SCANS] += 2
-            predict_full(i, t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L, w, count,
-                         ev_time, ev_type, ev_partner, ev_pcount, best_time, best_partner,
-                         best_pcount)
-            # one key at a time: the heap must be consistent before the next key changes
-            heap_update(heap, hkey, hpos, ev_time, i)
-            predict_full(j, t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L, w, count,
-                         ev_time, ev_type, ev_partner, ev_pcount, best_time, best_partner,
-                         best_pcount)
-            heap_update(heap, hkey, hpos, ev_time, j)
+            predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w)
+            # one key at a time: the queue must be consistent before the next key changes
+            q_update(i, TE, QI, sh_id, sh_key, bhead, qs, g)
+            predict_full(j, t, P, kind, count, IE, TE, head, nxt, m, L, w)
+            q_update(j, TE, QI, sh_id, sh_key, bhead, qs, g)
             if counters[C_STATUS] != OK:
                 break
             if g[G_E_GAS] + g[G_E_TR] < g[G_RESCALE_AT] * g[G_E_REF]:
@@ -654,61 +1138,15 @@ def run_events(pos, img, vel, tloc, mass, rad, kind, tracer_id, count,
                     counters[C_STATUS_I] = i
                     counters[C_STATUS_J] = j
                     break
-                if _rescale(t, pos, vel, tloc, mass, kind, ev_time, best_time, t_last, heap, hkey,
-                            g, counters):
-                    initialise_events(pos, vel, tloc, rad, kind, cell, head, nxt, m, L, w, count,
-                                      t, ev_time, ev_type, ev_partner, ev_pcount, best_time,
-                                      best_partner, best_pcount, heap, hkey, hpos)
+                if _rescale(t, P, mass, kind, TE, t_last, g, counters):
+                    initialise_events(P, kind, count, IE, TE, head, nxt, m, L, w, t,
+                                      QI, sh_id, sh_key, bhead, qs, g, counters)
+                else:
+                    q_build(t, TE, QI, sh_id, sh_key, bhead, qs, g, counters)
                 tlim = min(t_stop_md, g[G_TM0] + (t_stop_phys - g[G_TP0]) / g[G_LAMBDA])
-        elif et == CROSSING:
-            counters[C_CROSS] += 1
-            face = ev_partner[i]
-            a = face >> 1
-            up = face & 1
-            for b in range(3):
-                pos[i, b] += vel[i, b] * (t - tloc[i])
-            tloc[i] = t
-            c0 = cell[i, 0]
-            c1 = cell[i, 1]
-            c2 = cell[i, 2]
-            ca = c0 if a == 0 else (c1 if a == 1 else c2)
-            if up:
-                ca += 1
-                if ca == m:
-                    ca = 0
-                    pos[i, a] -= L
-                    img[i, a] += 1
-            else:
-                ca -= 1
-                if ca < 0:
-                    ca = m - 1
-                    pos[i, a] += L
-                    img[i, a] -= 1
-            if a == 0:
-                c0 = ca
-            elif a == 1:
-                c1 = ca
-            else:
-                c2 = ca
-            _cell_remove(i, cell, head, nxt, prv)
-            cell[i, 0] = c0
-            cell[i, 1] = c1
-            cell[i, 2] = c2
-            _cell_insert(i, (c0 * m + c1) * m + c2, cell, head, nxt, prv)
-            full = predict_after_crossing(i, t, face, pos, vel, tloc, rad, kind, cell, head, nxt,
-                                          m, L, w, count, ev_time, ev_type, ev_partner, ev_pcount,
-                                          best_time, best_partner, best_pcount)
-            if full:
-                counters[C_FULL_SCANS] += 1
-            heap_update(heap, hkey, hpos, ev_time, i)
         else:
-            # nothing can happen to this particle (at rest and alone): park it
-            ev_time[i] = np.inf
-            heap_update(heap, hkey, hpos, ev_time, i)
-            if ev_time[heap[0]] == np.inf:
-                _integrate_to(tlim, g)
-                g[G_T] = tlim
-                break
+            # nothing can happen to this particle (at rest and alone): out of the queue
+            q_remove(i, QI, sh_id, sh_key, bhead, qs)
     return nout
 
 

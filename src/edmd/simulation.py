@@ -41,7 +41,7 @@ SQRT_PI = math.sqrt(math.pi)
 
 #: Target mean number of particles per cell of the default cell-size rule
 #: (measured optimum, see docs/edmd.md and benchmarks/bench_edmd.py).
-CELL_OCCUPANCY = 0.5
+CELL_OCCUPANCY = 0.25
 
 #: Thresholds of the clustering diagnostic (recorded; a warning when exceeded).
 SHEAR_THRESHOLD = 4.0       # |u_k| sqrt(N m / T): 1 on average for a homogeneous gas
@@ -84,7 +84,7 @@ def default_cell_size(total_density: float, contact: float, length: float,
 
     In a dilute gas cells of size sigma are nearly empty and a free path of
     ~1/(sqrt2 pi n) crosses dozens of them, so the event count is dominated by
-    crossings; cells holding ~1/2 particle balance crossings against pair tests
+    crossings; cells holding ~1/4 particle balance crossings against pair tests
     at every density (cost model and measurement, docs/edmd.md).
     w = L/M with M >= 3 an integer.
     """
@@ -108,7 +108,7 @@ class EDMDParameters:
         (:attr:`collisions_per_tracer`), Q n_t in all (:attr:`counted_collisions`)
     transient : collisions per particle run (and discarded) before counting
     sample_interval : collisions per particle between diagnostic samples
-    cell_size : cell edge in sigma (None: :func:`default_cell_size`, ~1/2 particle per cell)
+    cell_size : cell edge in sigma (None: :func:`default_cell_size`, ~1/4 particle per cell)
     rescale_fraction : rescale velocities when the kinetic energy falls below
         this fraction of the reference (0 < f < 1)
     tc : TC-model duration t_c in units of the mean free time at T_ref (0: off)
@@ -263,51 +263,58 @@ def _check_int(name, value, lo):
         raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
 
 
+def _aligned(shape, dtype):
+    """A zeroed C array whose rows start on 64-byte boundaries (one cache line per row)."""
+    nbytes = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    buf = np.zeros(nbytes + 64, np.uint8)
+    off = (-buf.ctypes.data) % 64
+    return buf[off:off + nbytes].view(dtype).reshape(shape)
+
+
 @dataclass
 class EDMDState:
     """All arrays of a running simulation (what the Numba kernels act on).
 
-    Per particle: ``pos`` (N,3) position at the particle's own time ``tloc``,
-    in [0, L); ``img`` (N,3) int64 box crossings (unwrapped = pos + L img);
-    ``vel`` (N,3); ``mass``, ``rad`` (radius = sigma_i/2); ``kind`` int8
-    (0 gas, 1 distinct tracer); ``tracer_id`` (analysis index or -1);
-    ``count`` collisions so far (invalidates events predicted with a partner);
-    ``cell`` (N,4: cell coordinates and linear index) and the doubly linked cell lists ``head``/``nxt``/``prv``;
-    the pending event ``ev_*`` and the stored best collision ``best_*`` (see
-    ``_kernels``); the heap ``heap``/``hkey``/``hpos``; ``t_last`` (time of the last
-    collision, TC model and collapse watch) and ``fast`` (run length of fast
-    collisions); ``tracer_rows`` (n_tracers,) event rows each tracer has emitted
-    since :meth:`EDMDSimulation.start_counting`.  Cell, list, event, heap and
-    collision-count arrays are int32 (smaller working set).  ``g`` and
+    Per particle, in the rows the event loop reads (``_kernels``): ``P`` (N, 8)
+    float64, one cache line: position at the particle's own time (in [0, L)),
+    that time ``tloc``, velocity, radius (views: :attr:`pos`, :attr:`tloc`,
+    :attr:`vel`; the radius column is a copy of ``rad``); ``IE`` (N, 16) int32, one
+    cache line, read by the particle's own events: pending event (type, partner or
+    face, partner count), the stored best collision and the cell (cx, cy, cz,
+    linear index; view :attr:`cell`); ``TE`` (N, 2): event and stored-best times.  Compact per-particle arrays for what other particles' events read:
+    ``count`` (collisions, invalidates events predicted with a partner), the doubly
+    linked cell lists ``head`` (M^3) / ``nxt`` / ``prv``, and the queue links ``QI``
+    (N, 4: place, next, previous, heap position).  Calendar
+    queue: bucket heap ``sh_id``/``sh_key``, ring and overflow list heads
+    ``bhead``, scalars ``qs``.  Also ``img`` (N,3) int64 box crossings (unwrapped =
+    pos + L img); ``mass``, ``rad`` (radius = sigma_i/2); ``kind`` int8 (0 gas,
+    1 distinct tracer); ``tracer_id`` (analysis index or -1); ``t_last`` (time
+    of the last collision, TC model and collapse watch) and ``fast`` (run length
+    of fast collisions); ``tracer_rows`` (n_tracers,) event rows each tracer has
+    emitted since :meth:`EDMDSimulation.start_counting`.  ``g`` and
     ``counters`` hold the scalars (``_kernels.G_*``, ``_kernels.C_*``).
     """
 
     L: float
     m: int
     w: float
-    pos: np.ndarray
+    P: np.ndarray
     img: np.ndarray
-    vel: np.ndarray
-    tloc: np.ndarray
     mass: np.ndarray
     rad: np.ndarray
     kind: np.ndarray
     tracer_id: np.ndarray
+    IE: np.ndarray
+    TE: np.ndarray
     count: np.ndarray
-    cell: np.ndarray
     head: np.ndarray
     nxt: np.ndarray
     prv: np.ndarray
-    ev_time: np.ndarray
-    ev_type: np.ndarray
-    ev_partner: np.ndarray
-    ev_pcount: np.ndarray
-    best_time: np.ndarray
-    best_partner: np.ndarray
-    best_pcount: np.ndarray
-    heap: np.ndarray
-    hkey: np.ndarray
-    hpos: np.ndarray
+    QI: np.ndarray
+    sh_id: np.ndarray
+    sh_key: np.ndarray
+    bhead: np.ndarray
+    qs: np.ndarray
     t_last: np.ndarray
     fast: np.ndarray
     tracer_rows: np.ndarray
@@ -316,7 +323,39 @@ class EDMDState:
 
     @property
     def n(self) -> int:
-        return self.pos.shape[0]
+        return self.P.shape[0]
+
+    @property
+    def pos(self) -> np.ndarray:
+        """(N, 3) view: positions at the particles' own times ``tloc``."""
+        return self.P[:, K.P_X:K.P_X + 3]
+
+    @property
+    def tloc(self) -> np.ndarray:
+        return self.P[:, K.P_T]
+
+    @property
+    def vel(self) -> np.ndarray:
+        """(N, 3) view of the velocities."""
+        return self.P[:, K.P_V:K.P_V + 3]
+
+    @property
+    def cell(self) -> np.ndarray:
+        """(N, 4) view: cell coordinates and linear index."""
+        return self.IE[:, K.E_CELL:K.E_CELL + 4]
+
+    @property
+    def ev_time(self) -> np.ndarray:
+        return self.TE[:, K.T_EV]
+
+    @property
+    def ev_type(self) -> np.ndarray:
+        return self.IE[:, K.E_TYPE]
+
+    def next_event_time(self) -> float:
+        """Time of the earliest pending event (inf: nothing can happen any more)."""
+        return float(K.next_event_time(self.TE, self.QI, self.sh_id, self.sh_key, self.bhead,
+                                       self.qs, self.g))
 
 
 @dataclass
@@ -399,23 +438,31 @@ class EDMDSimulation:
             if vel.shape != (n, 3) or not np.all(np.isfinite(vel)):
                 raise ValueError(f"velocities must be a finite ({n}, 3) array, got shape {vel.shape}")
         ncell = m ** 3
-        # 32-bit indices and counters: a smaller working set (13 % faster at N = 32000, where
-        # the event loop is bound by memory; docs/edmd.md)
+        # One 64-byte row of floats (P) and one of 32-bit integers (IE) per particle: an
+        # event touches few cache lines (the loop is bound by memory at N = 32000; docs/edmd.md)
         ix = np.int32
+        P = _aligned((n, 8), np.float64)
+        P[:, K.P_X:K.P_X + 3] = pos
+        P[:, K.P_V:K.P_V + 3] = vel
+        P[:, K.P_R] = rad
+        IE = _aligned((n, K.N_IE), ix)
+        IE[:, K.E_TYPE] = K.NO_EVENT
+        IE[:, K.E_PARTNER] = -1
+        IE[:, K.B_PARTNER] = -1
+        TE = np.full((n, 2), np.inf)
+        nb_ring = K.cq_ring_slots(n)
+        qs = np.zeros(K.N_QS, np.int64)
+        qs[K.QS_NB] = nb_ring
         st = EDMDState(
-            L=L, m=m, w=L / m, pos=pos, img=np.zeros((n, 3), np.int64), vel=vel,
-            tloc=np.zeros(n), mass=mass, rad=rad, kind=kind, tracer_id=tracer_id,
-            count=np.zeros(n, ix), cell=np.zeros((n, 4), ix),
-            head=np.full(ncell, -1, ix), nxt=np.full(n, -1, ix),
-            prv=np.full(n, -1, ix), ev_time=np.full(n, np.inf),
-            ev_type=np.full(n, K.NO_EVENT, ix), ev_partner=np.full(n, -1, ix),
-            ev_pcount=np.zeros(n, ix), best_time=np.full(n, np.inf),
-            best_partner=np.full(n, -1, ix), best_pcount=np.zeros(n, ix),
-            heap=np.arange(n, dtype=ix), hkey=np.full(n, np.inf),
-            hpos=np.arange(n, dtype=ix),
+            L=L, m=m, w=L / m, P=P, img=np.zeros((n, 3), np.int64), mass=mass, rad=rad,
+            kind=kind, tracer_id=tracer_id, IE=IE, TE=TE,
+            count=np.zeros(n, ix), head=np.full(ncell, -1, ix), nxt=np.full(n, -1, ix),
+            prv=np.full(n, -1, ix), QI=np.full((n, 4), K.Q_NONE, ix),
+            sh_id=np.zeros(n, ix), sh_key=np.full(n, np.inf),
+            bhead=np.full(nb_ring + 1, -1, ix), qs=qs,
             t_last=np.full(n, -np.inf), fast=np.zeros(n, np.int64),
             tracer_rows=np.zeros(nt, np.int64), g=np.zeros(K.N_G), counters=np.zeros(K.N_C, np.int64))
-        K.build_cells(st.pos, st.w, st.m, st.cell, st.head, st.nxt, st.prv)
+        K.build_cells(st.P, st.w, st.m, st.IE, st.head, st.nxt, st.prv)
         self.state = st
         gap, i, j = self.min_gap()
         if gap < -1e-12:
@@ -428,10 +475,9 @@ class EDMDSimulation:
         g[K.G_E_REF] = eg + et
         g[K.G_LAMBDA] = 1.0
         g[K.G_RESCALE_AT] = p.rescale_fraction if (p.alpha < 1 or p.alpha0 < 1) else 0.0
-        K.initialise_events(st.pos, st.vel, st.tloc, st.rad, st.kind, st.cell, st.head, st.nxt,
-                            st.m, st.L, st.w, st.count, 0.0, st.ev_time, st.ev_type,
-                            st.ev_partner, st.ev_pcount, st.best_time, st.best_partner,
-                            st.best_pcount, st.heap, st.hkey, st.hpos)
+        K.initialise_events(st.P, st.kind, st.count, st.IE, st.TE, st.head, st.nxt, st.m, st.L,
+                            st.w, 0.0, st.QI, st.sh_id, st.sh_key, st.bhead, st.qs, st.g,
+                            st.counters)
         tau = p.mean_free_time
         self._tc = p.tc * tau
         self._collapse_dt = p.collapse_time * tau
@@ -483,7 +529,7 @@ class EDMDSimulation:
     def positions(self):
         """(wrapped positions, image flags) of all particles at the current MD time."""
         st = self.state
-        pos = np.empty_like(st.pos)
+        pos = np.empty((st.n, 3))
         img = np.empty_like(st.img)
         K.positions_at(self.time, st.pos, st.vel, st.tloc, st.img, st.L, pos, img)
         return pos, img
@@ -542,10 +588,9 @@ class EDMDSimulation:
             bb = b if room == cap else b.head(room)
             events_before = self.events
             nout = K.run_events(
-                st.pos, st.img, st.vel, st.tloc, st.mass, st.rad, st.kind, st.tracer_id, st.count,
-                st.cell, st.head, st.nxt, st.prv, st.m, st.L, st.w,
-                st.ev_time, st.ev_type, st.ev_partner, st.ev_pcount, st.best_time,
-                st.best_partner, st.best_pcount, st.heap, st.hkey, st.hpos, st.t_last, st.fast,
+                st.P, st.img, st.mass, st.kind, st.tracer_id, st.count, st.IE, st.TE, st.head,
+                st.nxt, st.prv, st.m, st.L, st.w, st.QI, st.sh_id, st.sh_key, st.bhead, st.qs,
+                st.t_last, st.fast,
                 float(p.alpha), float(p.alpha0), self._tc, self._collapse_dt,
                 int(p.collapse_collisions), st.g, st.counters,
                 bb.tracer, bb.time, bb.position, bb.v_pre, bb.v_post, self._tphys[:room], 0,
@@ -557,7 +602,7 @@ class EDMDSimulation:
             self._raise_on_status()
             if (self.collisions >= cstop or self.time >= tmd or self.physical_time >= tph
                     or (rows is not None and delivered >= rows)
-                    or st.ev_time[st.heap[0]] == np.inf
+                    or st.next_event_time() == np.inf
                     or (nout == 0 and self.events == events_before)):
                 # the last test: stopped at a time limit that round-off put a hair
                 # below the requested physical time
@@ -700,7 +745,7 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
     while sim.collisions < target:
         sim.advance(collisions=min(target, sim.collisions + per_sample))
         take_sample()
-        if st.ev_time[st.heap[0]] == np.inf:
+        if st.next_event_time() == np.inf:
             break
     n_transient = len(series)
     g0, c0 = _counter_snapshot(sim)
@@ -725,7 +770,8 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
 
     def frame():
         pos, img = sim.positions()
-        writer.write_frame(sim.events, sim.time, pos, img, st.vel, sim.physical_time)
+        writer.write_frame(sim.events, sim.time, pos, img, np.ascontiguousarray(st.vel),
+                           sim.physical_time)
 
     def consume(chunk, tphys):
         acc.accumulate(chunk)
@@ -759,7 +805,7 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
                 if clock >= next_frame - 1e-9 * abs(next_frame):
                     frame()
                     next_frame += frame_interval
-            if st.ev_time[st.heap[0]] == np.inf:
+            if st.next_event_time() == np.inf:
                 raise ValueError("no further events (all particles at rest?)")
         take_sample()
         sim.check_overlaps()
