@@ -26,7 +26,7 @@ error stops falling with its SE converges to a biased value.
 Outputs: benchmarks/results/speed_accuracy.{json,md,png} (overwritten; the JSON
 holds every run with its parameters, seed, CPU/wall seconds and the load).
 CPU seconds are ``time.process_time()`` of the worker process around
-``run_point`` (Numba compiled beforehand by a warm-up in every worker), so the
+``dsmc_point``/``edmd_point`` (Numba compiled beforehand by a warm-up in every worker), so the
 load of other jobs on the machine inflates them less than wall seconds.
 """
 
@@ -113,9 +113,8 @@ def _uptime():
 
 def _warm_up():
     """Load every Numba kernel once in this worker so no rung pays the compilation."""
-    from hcs_tracer.points import dsmc_point
     from edmd import EDMDParameters
-    from edmd.replicas import run_point as edmd_point
+    from hcs_tracer.points import dsmc_point, edmd_point
 
     for dt in (0.0, 1.0):
         dsmc_point(ALPHA, ALPHA, 1, 1, tracer_collisions=4000, replicas=1, seed=1, workers=1,
@@ -144,7 +143,8 @@ def run_one(task):
                              quiet=True, **options)
         else:
             from edmd import EDMDParameters
-            from edmd.replicas import default_max_lag, run_point
+            from edmd.replicas import default_max_lag
+            from hcs_tracer.points import edmd_point
             k = default_max_lag(ALPHA, ALPHA, pt["mass_ratio"], pt["size_ratio"])
             system = dict(EDMD_SYSTEM[point])
             p = EDMDParameters(alpha=ALPHA, alpha0=ALPHA, mass_ratio=pt["mass_ratio"],
@@ -152,8 +152,8 @@ def run_one(task):
                                max_lag=k, msd_max_collisions=2 * k, **system, **options)
             rec["options"].update(system)
             rec["options"]["box_over_critical_length"] = p.box_length / p.critical_length
-            out = run_point(p, replicas=REPLICAS, seed=seed, workers=1, quiet=True,
-                            tracer_collisions_requested=budget)
+            out = edmd_point(p, replicas=REPLICAS, seed=seed, workers=1, quiet=True,
+                             tracer_collisions_requested=budget)
         rec["cpu_seconds"] = time.process_time() - c0
         rec["wall_seconds"] = time.perf_counter() - t0
         rec["core_seconds_reported"] = out.get("core_seconds")
@@ -364,7 +364,7 @@ def table_md(records, summary, meta):
              f"load: `{meta['uptime_start']}` at the start, `{meta['uptime_end']}` at the end; "
              f"total wall {meta['total_wall_seconds']:.0f} s with {meta['jobs']} worker processes.",
              "", f"Every run: alpha = alpha0 = {ALPHA}, {REPLICAS} replicas, workers = 1; CPU seconds "
-             "= process_time of the worker around run_point. Error bars: jackknife SE over replicas.",
+             "= process_time of the worker around dsmc_point/edmd_point. Error bars: jackknife SE over replicas.",
              ""]
     for point in summary:
         pt = POINTS[point]

@@ -424,11 +424,11 @@ TABLE_I = {0.8: ([0.500, 0.506, 0.510, 0.513], [0, 1, 2, 3]),
 @pytest.mark.slow
 @pytest.mark.parametrize("alpha", [0.8, 1.0])
 def test_dilute_edmd_reproduces_complete_table_i_rows(alpha):
-    from edmd import run_point
+    from hcs_tracer.points import edmd_point
 
     p = EDMDParameters(alpha=alpha, alpha0=alpha, particles=4000, density=0.01,
                        tracer_collisions=200_000, max_lag=16, msd_max_collisions=32)
-    out = run_point(p, replicas=10, seed=7)
+    out = edmd_point(p, replicas=10, seed=7)
     ref, digits = TABLE_I[alpha]
     ref_se = np.maximum(np.array(digits) * 1e-3, 0.5e-3)
     got, se = np.array(out["ratios"][:4]), np.array(out["ratios_se"][:4])
@@ -486,7 +486,7 @@ def test_results_do_not_depend_on_a_small_tracer_fraction():
     # alpha = alpha0 = 0.8, n sigma^3 = 0.01, N = 1000, 4 replicas of Q = 500 counted collisions
     # per tracer.  (At x = 0.2 it is not: the tracers' inelastic collisions add to the gas cooling
     # and T0/T rises by 3 %, c2/c1 by 0.016 -- docs/edmd.md.)
-    from edmd import run_point
+    from hcs_tracer.points import edmd_point
 
     keys = ("ratios", "msd_per_collision", "temperature_ratio")
     got = {}
@@ -494,7 +494,7 @@ def test_results_do_not_depend_on_a_small_tracer_fraction():
         p = EDMDParameters(alpha=0.8, alpha0=0.8, mass_ratio=2.0, particles=1000, density=0.01,
                            tracer_fraction=x, tracer_collisions=500 * round(x * 1000), max_lag=24,
                            msd_max_collisions=48)
-        out = run_point(p, replicas=4, seed=17, workers=1)
+        out = edmd_point(p, replicas=4, seed=17, workers=1)
         got[x] = {k: (np.atleast_1d(out[k])[:2], np.atleast_1d(out[k + "_se"])[:2]) for k in keys}
     for k in keys:
         (va, sa), (vb, sb) = got[0.01][k], got[0.05][k]

@@ -12,16 +12,17 @@ Public API::
     params = EDMDParameters(alpha=0.8, alpha0=0.8, particles=4000, density=0.01,
                             tracer_collisions=10**5)
     acc, scalars = simulate(params, seed=1)          # one replica
-    ens, results = run_edmd(params, replicas=10, seed=1)   # ReplicaEnsemble + per replica
-    summary = run_point(params, replicas=10, seed=1)        # the `hcs-tracer edmd --json` dict
+
+    from hcs_tracer.points import edmd_point               # replicas in parallel processes
+    summary = edmd_point(params, replicas=10, seed=1)       # the `hcs-tracer edmd --json` dict
 """
 
 from .simulation import (ClusteringWarning, EDMDParameters, EDMDResult, EDMDSimulation,
                          EDMDState, InelasticCollapseError, OverlapError, UNITS, box_length,
                          carnahan_starling_chi, default_cell_size, simulate)
-from .replicas import EDMDTask, default_max_lag, run_edmd, run_point, summarise
+from .replicas import EDMDTask, default_max_lag, summarise, theory_record
 
 __all__ = ["EDMDParameters", "EDMDSimulation", "EDMDState", "EDMDResult", "simulate",
-           "EDMDTask", "run_edmd", "run_point", "summarise", "default_max_lag", "default_cell_size", "box_length",
+           "EDMDTask", "summarise", "theory_record", "default_max_lag", "default_cell_size", "box_length",
            "carnahan_starling_chi", "ClusteringWarning", "InelasticCollapseError",
            "OverlapError", "UNITS"]

@@ -1,9 +1,15 @@
-"""Independent EDMD replicas and their summary (the ``hcs-tracer edmd --json`` object)."""
+"""One EDMD point as independent replicas: the replica task and the summary.
+
+:class:`EDMDTask` runs one replica (picklable, for a process pool) and
+:func:`summarise` combines the replicas into the ``hcs-tracer edmd --json``
+object.  Running the replicas in parallel processes, with progress and a run
+file, is the application's job: :func:`hcs_tracer.points.edmd_point` (this
+package imports nothing from ``hcs_tracer``).
+"""
 
 from __future__ import annotations
 
 import math
-import time as _time
 
 import numpy as np
 
@@ -11,7 +17,7 @@ from analysis import ReplicaEnsemble
 
 from .simulation import UNITS, EDMDParameters, EDMDResult, simulate
 
-__all__ = ["EDMDTask", "run_edmd", "run_point", "summarise", "default_max_lag"]
+__all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag"]
 
 
 def default_max_lag(alpha, alpha0, mass_ratio, size_ratio) -> int:
@@ -25,7 +31,7 @@ def default_max_lag(alpha, alpha0, mass_ratio, size_ratio) -> int:
 
 
 class EDMDTask:
-    """Picklable replica task for :func:`hcs_tracer.replicas.run_replicas`.
+    """Picklable replica task for a process pool (e.g. :func:`hcs_tracer.replicas.run_replicas`).
 
     ``task(replica, seed, progress) -> EDMDResult``; trajectory and collision
     log (if asked) are written for replica 0 only.
@@ -49,51 +55,6 @@ class EDMDTask:
                         log_tracers=self.log_tracers)
 
 
-def run_edmd(params: EDMDParameters, replicas: int = 10, seed: int = 0, *, workers=None,
-             quiet=True, on_result=None, **task_options):
-    """R independent replicas (seeds from ``seed``); returns (ReplicaEnsemble, [EDMDResult])."""
-    from hcs_tracer.replicas import run_replicas
-
-    task = EDMDTask(params, **task_options)
-    results = run_replicas(task, replicas, seed, workers=workers,
-                           total=replicas * params.counted_collisions, desc="edmd", quiet=quiet,
-                           on_result=on_result)
-    ens = ReplicaEnsemble([r.accumulator for r in results], [r.scalars for r in results])
-    return ens, results
-
-
-def run_point(params: EDMDParameters, replicas: int = 10, seed: int = 1, *, workers=None,
-              quiet=True, output=None, command=None, tracer_collisions_requested=None,
-              **task_options) -> dict:
-    """Run R replicas of one point and return the summary dict (``--json`` object).
-
-    ``output``: HDF5 run file (:class:`hcs_tracer.store.RunFile`), one group per
-    replica written as it finishes (accumulator, scalars and the diagnostic
-    time series under ``series``).
-    """
-    from hcs_tracer.store import replica_store
-
-    def write(store, i, replica_seed, result):
-        g = store.add_replica(i, seed=replica_seed, accumulator=result.accumulator,
-                              scalars=result.scalars)
-        sg = g.create_group("series")
-        for k, v in result.series.items():
-            sg.create_dataset(k, data=np.asarray(v))
-        store.h5.flush()
-
-    t0 = _time.perf_counter()
-    with replica_store(output, method="edmd", parameters=params.to_dict(), seed=seed,
-                       replicas=replicas, units=UNITS, command=command,
-                       write=write) as (store, on_result):
-        ens, results = run_edmd(params, replicas, seed, workers=workers, quiet=quiet,
-                                on_result=on_result, **task_options)
-        out = summarise(params, ens, results, seed, wall_seconds=_time.perf_counter() - t0,
-                        tracer_collisions_requested=tracer_collisions_requested)
-        if store is not None:
-            store.set_summary(out)
-    return out
-
-
 # Per-replica scalars whose replica mean and SE are not meaningful in the summary.
 _NOT_AVERAGED = ("wall_seconds", "collisions", "events", "cell_crossings", "stale_events",
                  "rescales", "tc_elastic_collisions", "collisions_per_second",
@@ -103,11 +64,12 @@ _NOT_AVERAGED = ("wall_seconds", "collisions", "events", "cell_crossings", "stal
 
 
 def summarise(params: EDMDParameters, ensemble: ReplicaEnsemble, results, seed: int, *,
-              wall_seconds=None, tracer_collisions_requested=None) -> dict:
+              wall_seconds=None, tracer_collisions_requested=None, theory=None) -> dict:
     """The JSON object of ``hcs-tracer edmd --json``: the keys of ``hcs-tracer dsmc`` plus EDMD ones.
 
     Lengths are reported in units of the Maxwell mean free path of the gas
     ell = 1/(sqrt2 pi n sigma^2), as DSMC does (``mean_free_path_sigma`` keeps sigma).
+    ``theory``: the closed forms of the point (default :func:`theory_record`).
     """
     p = params
     d = ensemble.to_dict()
@@ -155,23 +117,18 @@ def summarise(params: EDMDParameters, ensemble: ReplicaEnsemble, results, seed: 
         "events_per_second": float(np.mean([s["events_per_second"] for s in scal])),
         "clustering_warning": bool(any(s.get("clustering_warning") for s in scal)),
     })
-    out["theory"] = theory_record(p)
+    out["theory"] = theory_record(p) if theory is None else theory
     return out
 
 
-def theory_record(p: EDMDParameters) -> dict:
-    """``hcs-tracer theory --json`` of the point, plus the HCS numbers EDMD measures."""
+def theory_record(p: EDMDParameters, base: dict | None = None) -> dict:
+    """The closed forms of the point (``base``, default :func:`theory.summary`; the command
+    line passes its ``theory --json`` object), plus the HCS numbers EDMD measures."""
     import theory
 
-    point = (p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)
-    try:
-        from hcs_tracer.cmd_theory import point_record
-
-        rec = point_record(*point)
-    except ImportError:  # pragma: no cover
-        rec = theory.summary(*point)
+    rec = dict(theory.summary(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)
+               if base is None else base)
     a2 = float(theory.hcs_fourth_cumulant(p.alpha))
-    rec = dict(rec)
     rec["a2"] = a2
     rec["cooling_rate"] = float(theory.cooling_rate_sonine(p.alpha))
     rec["cooling_rate_counted"] = rec["cooling_rate"] / (1.0 - a2 / 16.0)

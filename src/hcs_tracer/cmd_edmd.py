@@ -114,8 +114,9 @@ def build_parameters(args):
 
 
 def run(args) -> int:
-    from edmd import ClusteringWarning, run_point
+    from edmd import ClusteringWarning
 
+    from .points import edmd_point
     from .store import json_default
 
     params, total = build_parameters(args)
@@ -124,11 +125,11 @@ def run(args) -> int:
     with warnings.catch_warnings():
         if args.quiet or args.json:
             warnings.simplefilter("ignore", ClusteringWarning)
-        out = run_point(params, args.replicas, args.seed, workers=args.workers, quiet=args.quiet,
-                        output=args.output, command=" ".join(["hcs-tracer"] + sys.argv[1:]),
-                        tracer_collisions_requested=total, trajectory=args.trajectory,
-                        frame_interval=args.frame_interval, frame_clock=args.frame_clock,
-                        collision_log=args.collision_log, log_tracers=log_tracers)
+        out = edmd_point(params, args.replicas, args.seed, workers=args.workers, quiet=args.quiet,
+                         output=args.output, command=" ".join(["hcs-tracer"] + sys.argv[1:]),
+                         tracer_collisions_requested=total, trajectory=args.trajectory,
+                         frame_interval=args.frame_interval, frame_clock=args.frame_clock,
+                         collision_log=args.collision_log, log_tracers=log_tracers)
     if args.json:
         print(json.dumps(out, default=json_default))
         return 0

@@ -1,4 +1,4 @@
-"""One parameter point, many replicas: what ``hcs-tracer dsmc`` and the scripts run.
+"""One parameter point, many replicas: what ``hcs-tracer dsmc|edmd`` and the scripts run.
 
 The simulators provide the pieces of a point (its parameters, a picklable
 replica task, the summary of the replicas); this module runs the replicas in
@@ -16,7 +16,7 @@ from .cmd_theory import point_record
 from .replicas import run_replicas
 from .store import replica_store
 
-__all__ = ["dsmc_point"]
+__all__ = ["dsmc_point", "edmd_point"]
 
 
 def dsmc_point(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_collisions,
@@ -50,6 +50,48 @@ def dsmc_point(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_collisio
                         tracer_collisions_requested=tracer_collisions,
                         theory_record=point_record(params.alpha, params.alpha0,
                                                    params.mass_ratio, params.size_ratio))
+        if store is not None:
+            store.set_summary(out)
+    return out
+
+
+def edmd_point(params, replicas: int = 10, seed: int = 1, *, workers=None, quiet=True,
+               output=None, command=None, tracer_collisions_requested=None,
+               **task_options) -> dict:
+    """Run R EDMD replicas of one point; returns the summary dict (``hcs-tracer edmd --json``).
+
+    ``params``: an :class:`edmd.EDMDParameters`; ``task_options``: trajectory,
+    frame_interval, frame_clock, collision_log, log_tracers (replica 0 only);
+    ``output``: HDF5 run file, one group per replica written as it finishes
+    (accumulator, scalars and the diagnostic time series under ``series``).
+    """
+    import numpy as np
+
+    from analysis import ReplicaEnsemble
+    from edmd.replicas import EDMDTask, summarise, theory_record
+    from edmd.simulation import UNITS
+
+    def write(store, i, replica_seed, result):
+        g = store.add_replica(i, seed=replica_seed, accumulator=result.accumulator,
+                              scalars=result.scalars)
+        sg = g.create_group("series")
+        for k, v in result.series.items():
+            sg.create_dataset(k, data=np.asarray(v))
+        store.h5.flush()
+
+    t0 = _time.perf_counter()
+    with replica_store(output, method="edmd", parameters=params.to_dict(), seed=seed,
+                       replicas=replicas, units=UNITS, command=command,
+                       write=write) as (store, on_result):
+        results = run_replicas(EDMDTask(params, **task_options), replicas, seed, workers=workers,
+                               total=replicas * params.counted_collisions, desc="edmd",
+                               quiet=quiet, on_result=on_result)
+        ens = ReplicaEnsemble([r.accumulator for r in results], [r.scalars for r in results])
+        rec = theory_record(params, point_record(params.alpha, params.alpha0, params.mass_ratio,
+                                                 params.size_ratio))
+        out = summarise(params, ens, results, seed, wall_seconds=_time.perf_counter() - t0,
+                        tracer_collisions_requested=tracer_collisions_requested,
+                        theory=rec)
         if store is not None:
             store.set_summary(out)
     return out
