@@ -86,35 +86,6 @@ _kernel = nb.njit(cache=True, _nrt=False, error_model="numpy")
 _inline = nb.njit(cache=True, _nrt=False, error_model="numpy", inline="always")
 
 
-
-@intrinsic
-def prefetch_row(typingctx, arr, i):
-    """Hint the CPU to fetch row i of a C array into the cache (llvm.prefetch; no effect on results)."""
-    sig = types.void(arr, i)
-
-    def codegen(context, builder, signature, args):
-        aryty, ity = signature.args
-        ary = context.make_array(aryty)(context, builder, args[0])
-        idx = context.cast(builder, args[1], ity, types.intp)
-        zero = context.get_constant(types.intp, 0)
-        inds = [idx] + [zero] * (aryty.ndim - 1)
-        ptr = cgutils.get_item_pointer2(context, builder, ary.data,
-                                        cgutils.unpack_tuple(builder, ary.shape),
-                                        cgutils.unpack_tuple(builder, ary.strides), aryty.layout,
-                                        inds, wraparound=False, boundscheck=False)
-        i8p = ir.IntType(8).as_pointer()
-        i32 = ir.IntType(32)
-        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
-        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0i8")
-        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3),
-                          ir.Constant(i32, 1)])
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
-
-
 @intrinsic
 def prefetch_row(typingctx, arr, i):
     """Hint the CPU to fetch row i of a C array into the cache (llvm.prefetch; no effect on results)."""
