@@ -796,19 +796,6 @@ def kinetic_energies(vel, mass, kind):
 
 
 @_kernel
-def _kinetic_energies_P(P, mass, kind):
-    eg = 0.0
-    et = 0.0
-    for i in range(P.shape[0]):
-        e = 0.5 * mass[i] * (P[i, 4] ** 2 + P[i, 5] ** 2 + P[i, 6] ** 2)
-        if kind[i] == 1:
-            et += e
-        else:
-            eg += e
-    return eg, et
-
-
-@_kernel
 def _integrate_to(t, g):
     dt = t - g[G_T_E]
     if dt > 0.0:
@@ -831,7 +818,7 @@ def _rescale(t, P, mass, kind, TE, t_last, g, counters):
         P[i, 1] += P[i, 5] * dt
         P[i, 2] += P[i, 6] * dt
         P[i, P_T] = t
-    eg, et = _kinetic_energies_P(P, mass, kind)
+    eg, et = kinetic_energies(P[:, 4:7], mass, kind)
     lam = math.sqrt(g[G_E_REF] / (eg + et))
     inv = 1.0 / lam
     for i in range(n):
@@ -859,7 +846,7 @@ def _rescale(t, P, mass, kind, TE, t_last, g, counters):
         py += mass[i] * P[i, 5]
         pz += mass[i] * P[i, 6]
         mt += mass[i]
-    eg, et = _kinetic_energies_P(P, mass, kind)
+    eg, et = kinetic_energies(P[:, 4:7], mass, kind)
     drift = (px * px + py * py + pz * pz) / mt
     shifted = drift > 1e-20 * 2.0 * (eg + et)
     if shifted:
@@ -867,7 +854,7 @@ def _rescale(t, P, mass, kind, TE, t_last, g, counters):
             P[i, 4] -= px / mt
             P[i, 5] -= py / mt
             P[i, 6] -= pz / mt
-        eg, et = _kinetic_energies_P(P, mass, kind)
+        eg, et = kinetic_energies(P[:, 4:7], mass, kind)
     g[G_E_GAS] = eg
     g[G_E_TR] = et
     counters[C_RESCALES] += 1
