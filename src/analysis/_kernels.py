@@ -341,25 +341,36 @@ def bins_layout(edges):
     return np.array([BINS_GENERAL, 0, 0, 0, 0], np.float64), *none
 
 
+@numba.njit(inline="always")
+def _table_slot(x, e0, e1, elast, ne, shift, k0, table_bin, table_split):
+    """Histogram slot of x for the BINS_TABLE layout (edges[0], edges[1], edges[-1] and the
+    table's shift and offset hoisted by the caller).  Inlined into the loops that use it:
+    an out-of-line call per value costs ~20x more (array reference counting per call)."""
+    if x < e0:
+        return 0
+    if x >= elast:
+        return ne
+    if x < e1:
+        return 1
+    cell = (_float_bits(x) >> shift) - k0
+    return table_bin[cell] + np.int64(x >= table_split[cell])
+
+
 @numba.njit(cache=True)
 def _bin_index(edges, layout, table_bin, table_split, x):
     """Histogram slot: 0 below edges[0], i+1 for edges[i] <= x < edges[i+1], nb+1 at/above the top.
 
     The same answer as numpy.searchsorted(edges, x, side="right"), see bins_layout.
-    _histogram_add spells the table lookup out inline in its own loop (a call per value
-    costs ~20x more: array reference counting per call).
     """
     ne = edges.shape[0]
     kind = layout[0]
+    if kind == BINS_TABLE:
+        return _table_slot(x, edges[0], edges[1], edges[ne - 1], ne, np.int64(layout[3]),
+                           np.int64(layout[4]), table_bin, table_split)
     if x < edges[0]:
         b = 0
     elif x >= edges[ne - 1]:
         b = ne
-    elif kind == BINS_TABLE and x < edges[1]:
-        b = 1
-    elif kind == BINS_TABLE:
-        cell = (_float_bits(x) >> np.int64(layout[3])) - np.int64(layout[4])
-        b = table_bin[cell] + np.int64(x >= table_split[cell])
     elif kind == BINS_GENERAL:
         lo = 0
         n = ne
@@ -381,28 +392,19 @@ def _bin_index(edges, layout, table_bin, table_split, x):
 
 @numba.njit(cache=True)
 def bin_indices(edges, layout, table_bin, table_split, x):
-    """The histogram slots of an array of values: the lookup of _histogram_add, spelled
-    out the same way (tests compare it with numpy.searchsorted)."""
+    """The histogram slots of an array of values, by the lookup _histogram_add uses
+    (tests compare it with numpy.searchsorted)."""
     out = np.empty(x.shape[0], np.int64)
     ne = edges.shape[0]
-    kind = layout[0]
-    shift = np.int64(layout[3])
-    k0 = np.int64(layout[4])
-    for k in range(x.shape[0]):
-        xv = x[k]
-        # ---- the lookup, as in _histogram_add ----
-        if xv < edges[0]:
-            b = 0
-        elif xv >= edges[ne - 1]:
-            b = ne
-        elif kind == BINS_TABLE and xv < edges[1]:
-            b = 1
-        elif kind == BINS_TABLE:
-            cell = (_float_bits(xv) >> shift) - k0
-            b = table_bin[cell] + np.int64(xv >= table_split[cell])
-        else:
-            b = _bin_index(edges, layout, table_bin, table_split, xv)
-        out[k] = b
+    if layout[0] == BINS_TABLE:
+        e0, e1, elast = edges[0], edges[1], edges[ne - 1]
+        shift = np.int64(layout[3])
+        k0 = np.int64(layout[4])
+        for k in range(x.shape[0]):
+            out[k] = _table_slot(x[k], e0, e1, elast, ne, shift, k0, table_bin, table_split)
+    else:
+        for k in range(x.shape[0]):
+            out[k] = _bin_index(edges, layout, table_bin, table_split, x[k])
     return out
 
 
@@ -544,26 +546,14 @@ def reduce_pair_sums(selection, hoti, discard, ring, lag_sums, msd_grid, window_
 @numba.njit(cache=True, error_model="numpy")
 def _histogram_add(values, nv, edges, layout, table_bin, table_split, hist, hc):
     """Add values[:nv] to the histogram copies hist[HIST_COPIES, nb + 2] (the lookup of
-    _bin_index, with the table layout spelled out in its own tight loop); returns the next
-    copy to use."""
+    _bin_index, the table layout's in its own tight loop); returns the next copy to use."""
     ne = edges.shape[0]
-    e0 = edges[0]
-    elast = edges[ne - 1]
     if layout[0] == BINS_TABLE:
-        e1 = edges[1]
+        e0, e1, elast = edges[0], edges[1], edges[ne - 1]
         shift = np.int64(layout[3])
         k0 = np.int64(layout[4])
         for k in range(nv):
-            x = values[k]
-            if x < e0:
-                b = 0
-            elif x >= elast:
-                b = ne
-            elif x < e1:
-                b = 1
-            else:
-                cell = (_float_bits(x) >> shift) - k0
-                b = table_bin[cell] + np.int64(x >= table_split[cell])
+            b = _table_slot(values[k], e0, e1, elast, ne, shift, k0, table_bin, table_split)
             hist[hc, b] += 1
             hc = (hc + 1) & (HIST_COPIES - 1)
     else:
