@@ -269,6 +269,20 @@ def _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w, time, mu_1pa0, 
     return s, st
 
 
+@numba.njit(inline="always")
+def _freeze(k, slot, n_act, f, tu, tfrz, tact):
+    """Tracer k, at ``slot`` of the active list, has its quota: keep its velocity in
+    thermostat units (``f`` = LAMBDA / time_factor), from which it resumes, and swap it
+    out of the first ``n_act`` entries of ``tact``; returns the new active count."""
+    tfrz[k, 0] = tu[k, 0] * f
+    tfrz[k, 1] = tu[k, 1] * f
+    tfrz[k, 2] = tu[k, 2] * f
+    n_act -= 1
+    tact[slot] = tact[n_act]
+    tact[n_act] = k
+    return n_act
+
+
 @_kernel
 def rescale(gv, gs, tu, ts, tpos, tw, fs, ic, tact):
     """Global velocity rescaling of the gas back to T_ref (the thermostat), tight bounds.
@@ -473,15 +487,9 @@ def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, tfrz,
                     umax = s
                 tcnt[k] += 1
                 if quota > 0 and tcnt[k] >= quota:
-                    f = lam / time_factor
-                    tfrz[k, 0] = tu[k, 0] * f
-                    tfrz[k, 1] = tu[k, 1] * f
-                    tfrz[k, 2] = tu[k, 2] * f
                     active_time += n_act * (time - active_since)
                     active_since = time
-                    n_act -= 1
-                    tact[slot] = tact[n_act]
-                    tact[n_act] = k
+                    n_act = _freeze(k, slot, n_act, lam / time_factor, tu, tfrz, tact)
                     rate_t_coef = n_act * params[1]
                     changed = True
                 if changed:
@@ -599,15 +607,9 @@ def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, t
                 umax = s
             tcnt[k] += 1
             if quota > 0 and tcnt[k] >= quota:
-                f = lam * vfactor
-                tfrz[k, 0] = tu[k, 0] * f
-                tfrz[k, 1] = tu[k, 1] * f
-                tfrz[k, 2] = tu[k, 2] * f
                 fs[F_ACTIVE_TIME] += n_act * (t_ev - fs[F_ACTIVE_SINCE])
                 fs[F_ACTIVE_SINCE] = t_ev
-                n_act -= 1
-                tact[slot] = tact[n_act]
-                tact[n_act] = k
+                n_act = _freeze(k, slot, n_act, lam * vfactor, tu, tfrz, tact)
                 rate_t_coef = n_act * params[1]
             bound = lam * umax + vmax
             rate = rate_t_coef * bound
