@@ -48,7 +48,7 @@ def add_parser(subparsers):
     g.add_argument("--transient", type=float, default=10.0, metavar="C",
                    help="collisions per particle discarded before counting (default 10)")
     g.add_argument("--cell-size", type=float, default=None, metavar="W",
-                   help="cell edge in sigma (default: ~1/2 particle per cell, >= contact distance)")
+                   help="cell edge in sigma (default: ~1/4 particle per cell, >= contact distance)")
     g.add_argument("--rescale-fraction", type=float, default=0.5, metavar="F",
                    help="rescale velocities when the kinetic energy drops below F of the "
                         "reference (default 0.5)")
