@@ -42,7 +42,9 @@ import numpy as np
 
 import theory
 from analysis import ReplicaEnsemble
+from edmd.replicas import STABLE_BOX_FRACTION, particles_for_box_fraction
 from hcs_tracer import __version__
+from hcs_tracer.cmd_compare import z_score
 from hcs_tracer.replicas import run_replicas
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -119,28 +121,19 @@ def packing_fraction(density):
 
 def enskog_chi(density):
     """Carnahan-Starling contact value chi = (1 - phi/2)/(1 - phi)^3 ~ 1 + 5 phi/2."""
-    phi = packing_fraction(density)
-    return (1.0 - phi / 2.0) / (1.0 - phi) ** 3
+    from edmd import carnahan_starling_chi
+
+    return float(carnahan_starling_chi(packing_fraction(density)))
 
 
 def edmd_particles(alpha, density, box_fraction, max_particles, min_particles):
-    """N for a box L = box_fraction * L_c(alpha) (capped to [min, max] particles).
-
-    L_c is the shear-instability length in units of the mean free path
-    l = 1/(sqrt2 pi n sigma^2); it is infinite for alpha = 1, where the cap
-    decides.  Returns (N, L, L/l, L/L_c).
-    """
-    ell = float(theory.mean_free_path(density))
-    lc = float(theory.critical_length(alpha)) * ell
-    n_target = density * (box_fraction * lc) ** 3 if math.isfinite(lc) else math.inf
-    n = int(min(max(n_target, min_particles), max_particles))
-    box = (n / density) ** (1.0 / 3.0)
-    if box >= lc:
-        raise ValueError(
-            f"EDMD box L = {box:.1f} sigma would exceed the shear-instability length "
-            f"L_c = {lc:.1f} sigma at alpha = {alpha}, density = {density}: lower --min-particles "
-            "or raise the density")
-    return n, box, box / ell, box / lc
+    """N for a box L = box_fraction * L_c(alpha): edmd.replicas.particles_for_box_fraction,
+    with the remedy in this script's options.  Returns (N, L, L/l, L/L_c)."""
+    try:
+        return particles_for_box_fraction(alpha, density, box_fraction, max_particles,
+                                          min_particles)
+    except ValueError as exc:
+        raise ValueError(f"{exc}: lower --min-particles or raise the density") from None
 
 
 # ----------------------------------------------------------------------------
@@ -225,7 +218,7 @@ def parse_args(argv=None):
                         "collapse; 0 = off)")
     p.add_argument("--dsmc-gas-particles", type=int, default=None,
                    help="DSMC gas particles (default 20000; quick 2000)")
-    p.add_argument("--box-fraction", type=float, default=0.6,
+    p.add_argument("--box-fraction", type=float, default=STABLE_BOX_FRACTION,
                    help="EDMD box edge as a fraction of L_c(alpha) (must be < 1)")
     p.add_argument("--max-particles", type=int, default=None,
                    help="cap on EDMD N (default 20000; quick 1500)")
@@ -414,14 +407,13 @@ def run(args):
                 per_density.append(dict(case=label, quantity=q, density=n, edmd=v, edmd_se=se))
             e0, e0_se, slope, slope_se = extrapolate_to_zero(args.density, vals, ses)
             d, d_se = dsmc[q]
-            combined = math.hypot(d_se, e0_se)
             rows.append(dict(
                 alpha=case[0], alpha0=case[1], mass_ratio=case[2], size_ratio=case[3],
                 case=label, quantity=q, dsmc=d, dsmc_se=d_se, edmd=e0, edmd_se=e0_se,
                 edmd_density=0.0 if len(args.density) > 1 else args.density[0],
                 edmd_slope=slope, edmd_slope_se=slope_se, theory=th[q],
                 theory_truncated=th_k[q], omega=omega,
-                z=(e0 - d) / combined if combined > 0 else math.nan,
+                z=z_score(e0, e0_se, d, d_se),
                 dsmc_tracer_collisions=dsmc["tracer_collisions"],
                 edmd_tracer_collisions=sum(e["tracer_collisions"] for e in edmd_by_n)))
     return rows, per_density, setups, timing

@@ -17,7 +17,13 @@ from analysis import ReplicaEnsemble
 
 from .simulation import UNITS, EDMDParameters, EDMDResult, simulate
 
-__all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag"]
+__all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag",
+           "particles_for_box_fraction", "STABLE_BOX_FRACTION"]
+
+# Box edge as a fraction of L_c chosen by default for EDMD cross-checks: well
+# below the shear instability (its growth rate vanishes at L_c, so 0.6 L_c
+# leaves a margin for the a2 and finite-density uncertainty of L_c).
+STABLE_BOX_FRACTION = 0.6
 
 
 def default_max_lag(alpha, alpha0, mass_ratio, size_ratio) -> int:
@@ -28,6 +34,30 @@ def default_max_lag(alpha, alpha0, mass_ratio, size_ratio) -> int:
     if not (0 < omega < 1):
         return 64
     return int(min(64, max(16, math.ceil(math.log(1e-4) / math.log(omega)))))
+
+
+def particles_for_box_fraction(alpha, density, box_fraction, max_particles, min_particles):
+    """N for a box L = box_fraction * L_c(alpha) (capped to [min, max] particles).
+
+    L_c is the shear-instability length in units of the mean free path
+    l = 1/(sqrt2 pi n sigma^2); it is infinite for alpha = 1, where the cap
+    decides.  A box well below L_c keeps the gas in the HCS (no vortices or
+    clusters) while holding as many particles as the cap allows.
+    Returns (N, L, L/l, L/L_c); raises ValueError if even ``min_particles``
+    would fill a box of at least L_c (the caller adds what to change).
+    """
+    import theory
+
+    ell = float(theory.mean_free_path(density))
+    lc = float(theory.critical_length(alpha)) * ell
+    n_target = density * (box_fraction * lc) ** 3 if math.isfinite(lc) else math.inf
+    n = int(min(max(n_target, min_particles), max_particles))
+    box = (n / density) ** (1.0 / 3.0)
+    if box >= lc:
+        raise ValueError(
+            f"EDMD box L = {box:.1f} sigma would exceed the shear-instability length "
+            f"L_c = {lc:.1f} sigma at alpha = {alpha}, density = {density}")
+    return n, box, box / ell, box / lc
 
 
 class EDMDTask:

@@ -34,7 +34,10 @@ def add_point_arguments(p) -> None:
                    help="sigma0/sigma > 0 (default 1)")
 
 
-def add_run_arguments(p, *, default_collisions: str, collisions_help: str) -> None:
+def add_run_arguments(p, *, default_collisions: str, collisions_help: str,
+                      run_file: bool = True) -> None:
+    """--tracer-collisions, --replicas, --seed, --workers, --json, --quiet and (with
+    ``run_file``) --output: one run of R replicas."""
     p.add_argument("--tracer-collisions", type=str, default=default_collisions, metavar="N",
                    help=collisions_help)
     p.add_argument("--replicas", type=int, default=10, metavar="R",
@@ -42,7 +45,9 @@ def add_run_arguments(p, *, default_collisions: str, collisions_help: str) -> No
     p.add_argument("--seed", type=int, default=1, metavar="S", help="run seed (default 1)")
     p.add_argument("--workers", type=int, default=None, metavar="W",
                    help="worker processes (default: all cores)")
-    p.add_argument("--output", metavar="RUN.h5", help="write an HDF5 run file (see hcs-tracer inspect)")
+    if run_file:
+        p.add_argument("--output", metavar="RUN.h5",
+                       help="write an HDF5 run file (see hcs-tracer inspect)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
