@@ -414,6 +414,19 @@ def test_cli_json_keys_and_bad_input(capsys):
     assert main(["edmd", "--alpha", "0.9", "--trajectory", "x.h5md", "--quiet"]) == 2
 
 
+
+def test_cli_reports_inelastic_collapse_in_one_line_naming_the_tc_model(capsys):
+    # a dense, nearly perfectly inelastic gas collapses within a fraction of a mean free time
+    from hcs_tracer.cli import main
+
+    rc = main(["edmd", "--alpha", "0.05", "--density", "0.3", "--particles", "300",
+               "--allow-unstable", "--tracer-collisions", "2e4", "--replicas", "2",
+               "--workers", "1", "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert "inelastic collapse" in err and "--tc" in err
+
 # ------------------------------------------------- slow: complete rows of Table I
 # c_{k+1}/c_k of the paper's DSMC (Table I, m0 = m, sigma0 = sigma, alpha0 = alpha), with the
 # uncertainty in the last digit; "(0)" is read as 0.5e-3.

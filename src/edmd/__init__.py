@@ -1,7 +1,7 @@
 """Event-driven molecular dynamics of inelastic hard spheres in the HCS (issue 5).
 
 A periodic box of gas spheres and tracers, integrated exactly event by event
-(Numba; cell lists; one event per particle in an indexed binary heap), with
+(Numba; cell lists; one event per particle in a calendar queue), with
 velocities rescaled now and then so the gas keeps cooling in physical time.
 Tracer--gas collisions are emitted as :class:`analysis.CollisionEvents` rows
 and reduced by :class:`analysis.TracerAccumulator`, exactly as for DSMC.

@@ -4,7 +4,8 @@ Each sub-command module defines ``add_parser(subparsers)`` (registering its
 arguments and ``set_defaults(run=...)``) and a ``run(args) -> int``.  Invalid
 input anywhere raises ``ValueError`` (or :class:`UsageError`); the dispatcher
 turns it into a one-line message on stderr and exit status 2, never a
-traceback.
+traceback.  A simulation that fails physically (``edmd``'s inelastic collapse or
+overlap errors, whose messages say what to change) gives one line and status 1.
 """
 
 from __future__ import annotations
@@ -48,6 +49,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _is_simulation_failure(exc: BaseException) -> bool:
+    edmd_simulation = sys.modules.get("edmd.simulation")  # only a run that imported it can raise them
+    if edmd_simulation is None:
+        return False
+    return isinstance(exc, (edmd_simulation.InelasticCollapseError, edmd_simulation.OverlapError))
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -59,6 +67,13 @@ def main(argv=None) -> int:
     except ValueError as exc:  # includes UsageError
         print(f"hcs-tracer {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:
+        # a simulation that failed physically (inelastic collapse, overlap): its message says
+        # what to change (--tc, alpha, density); one line and status 1, not a traceback
+        if not _is_simulation_failure(exc):
+            raise
+        print(f"hcs-tracer {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except BrokenPipeError:  # e.g. `hcs-tracer theory --json | head`: not an error
         import os
 
