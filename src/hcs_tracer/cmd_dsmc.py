@@ -10,7 +10,6 @@ any ``--workers``.
 from __future__ import annotations
 
 import json
-import math
 import sys
 
 from .cli import UsageError
@@ -47,29 +46,46 @@ def add_parser(subparsers):
     return p
 
 
-def run(args) -> int:
-    from hcs_tracer.points import dsmc_point
+# DSMCParameters fields given by the simulation options (None = the simulator's default)
+OPTIONS = ("gas_particles", "tracers", "max_lag", "msd_max_collisions", "equilibration",
+           "tracer_equilibration", "dt")
 
-    from .store import json_default
+
+def build_parameters(args):
+    """(DSMCParameters, requested tracer collisions, options) from parsed arguments.
+
+    Every check of the command (a UsageError names the option), so ``hcs-tracer
+    sweep`` refuses a point for the same reasons ``hcs-tracer dsmc`` would.
+    """
+    from dsmc.replicas import point_parameters
 
     alpha0 = check_point_and_run(args)
-    options = dict(gas_particles=args.gas_particles, tracers=args.tracers, max_lag=args.max_lag,
-                   msd_max_collisions=args.msd_max_collisions, equilibration=args.equilibration,
-                   tracer_equilibration=args.tracer_equilibration, dt=args.dt)
+    options = {name: getattr(args, name) for name in OPTIONS}
     for name, v in options.items():
         if v is not None and v <= 0 and name not in ("dt", "equilibration", "tracer_equilibration"):
             raise UsageError(f"--{name.replace('_', '-')} must be >= 1; got {v}")
+    total = parse_count(args.tracer_collisions)
     try:
-        out = dsmc_point(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
-                        tracer_collisions=parse_count(args.tracer_collisions), replicas=args.replicas,
-                        seed=args.seed, workers=args.workers, quiet=args.quiet,
-                        output=args.output, command=" ".join(["hcs-tracer"] + sys.argv[1:]),
-                        **options)
+        params = point_parameters(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
+                                  tracer_collisions=total, replicas=args.replicas, **options)
     except ValueError as exc:
         msg = str(exc)
         if "tracer_collisions" in msg:
             msg = msg.replace("tracer_collisions=", "--tracer-collisions=")
         raise UsageError(msg) from None
+    return params, total, options
+
+
+def run(args) -> int:
+    from hcs_tracer.points import dsmc_point
+
+    from .store import json_default
+
+    params, total, options = build_parameters(args)
+    out = dsmc_point(params.alpha, params.alpha0, params.mass_ratio, params.size_ratio,
+                     tracer_collisions=total, replicas=args.replicas, seed=args.seed,
+                     workers=args.workers, quiet=args.quiet, output=args.output,
+                     command=" ".join(["hcs-tracer"] + sys.argv[1:]), **options)
     if args.json:
         print(json.dumps(out, default=json_default))
         return 0

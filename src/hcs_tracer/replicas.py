@@ -7,7 +7,8 @@ the shared progress bar by ``n`` units (e.g. counted tracer collisions).
 Reproducibility: replica ``i`` always receives the same integer seed, derived
 from the run seed by :class:`numpy.random.SeedSequence`, and results are
 returned in replica order.  Hence the same run seed gives bit-identical
-results whatever the number of worker processes.
+results whatever the number of worker processes.  The same tasks run on a
+Dask cluster through :func:`run_tasks_dask` (``hcs-tracer sweep --scheduler``).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 import numpy as np
 
-__all__ = ["replica_seeds", "run_replicas", "default_workers"]
+__all__ = ["replica_seeds", "run_replicas", "run_tasks", "run_tasks_dask", "default_workers"]
 
 
 def default_workers() -> int:
@@ -67,36 +68,84 @@ def run_replicas(task, replicas: int, seed: int, *, workers: int | None = None,
     replica finishes, so an interrupted run keeps every finished replica.
     """
     seeds = replica_seeds(seed, replicas)
+    results: list = [None] * replicas
+
+    def collect(i, result):
+        results[i] = result
+        if on_result is not None:
+            on_result(i, result)
+
+    run_tasks([(task, i, s) for i, s in enumerate(seeds)], workers=workers, total=total,
+              desc=desc, quiet=quiet, on_result=collect)
+    return results
+
+
+def run_tasks(jobs, *, workers: int | None = None, total: float | None = None, desc: str = "",
+              quiet: bool = False, on_result) -> None:
+    """Run independent ``jobs`` = [(task, replica, seed), ...] with one progress bar.
+
+    The replicas of one point (:func:`run_replicas`) or of many (``hcs-tracer
+    sweep``).  ``on_result(j, result)`` is called in the parent as soon as job
+    ``j`` finishes (in completion order); results are not kept here, so a long
+    sweep holds at most one result per worker in memory.
+    """
     workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    workers = min(workers, replicas)
-    results: list = [None] * replicas
+    workers = min(workers, len(jobs))
+    if not jobs:
+        return
     bar = _progress_bar(total, desc, quiet)
     try:
         if workers == 1:
-            for i, s in enumerate(seeds):
-                results[i] = task(i, s, bar.update)
-                if on_result is not None:
-                    on_result(i, results[i])
-            return results
+            for j, (task, replica, seed) in enumerate(jobs):
+                on_result(j, task(replica, seed, bar.update))
+            return
         ctx = mp.get_context("fork")
         with ctx.Manager() as manager:
             q = manager.Queue()
             progress = _QueueProgress(q)
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                pending = {pool.submit(task, i, s, progress): i for i, s in enumerate(seeds)}
+                pending = {pool.submit(task, replica, seed, progress): j
+                           for j, (task, replica, seed) in enumerate(jobs)}
                 while pending:
                     done, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
                     _drain(q, bar)
                     for fut in done:
-                        i = pending.pop(fut)
-                        results[i] = fut.result()
-                        if on_result is not None:
-                            on_result(i, results[i])
+                        on_result(pending.pop(fut), fut.result())
                 _drain(q, bar)
-        return results
     finally:
+        bar.close()
+
+
+def _no_progress(n: int) -> None:
+    """Progress callback of a task on a remote worker: the client counts finished tasks."""
+
+
+def run_tasks_dask(client, jobs, *, desc: str = "", quiet: bool = False, on_result) -> None:
+    """:func:`run_tasks` on a Dask cluster (``client``: a ``distributed.Client``).
+
+    Each job is one Dask task; ``on_result(j, result)`` runs on the client as
+    tasks complete (so results are written where the store is).  The bar
+    counts finished tasks, since remote workers cannot advance it.
+    """
+    from distributed import as_completed
+
+    if not jobs:
+        return
+    futures = {client.submit(task, replica, seed, _no_progress, pure=False): j
+               for j, (task, replica, seed) in enumerate(jobs)}
+    bar = _progress_bar(len(jobs), desc, quiet)
+    try:
+        for fut in as_completed(list(futures)):
+            j = futures.pop(fut)
+            result = fut.result()
+            fut.release()  # the cluster need not keep a result the client has written
+            on_result(j, result)
+            bar.update(1)
+    finally:
+        for fut in futures:  # interrupted: do not leave the cluster computing for nobody
+            fut.cancel()
         bar.close()
 
 

@@ -1,0 +1,383 @@
+"""Many parameter points, replica by replica, resumable: what ``hcs-tracer sweep`` runs.
+
+A sweep is a TOML file (:func:`load_config`): the simulator (``method``), a
+``[grid]`` of lists whose Cartesian product are the points, scalars for every
+other option of ``hcs-tracer dsmc|edmd`` (same names with ``_``, same
+defaults, same checks) and the result ``store`` (a directory).
+
+Each *task* is one replica of one point, run by the same picklable replica
+task and with the same replica seed as ``hcs-tracer dsmc|edmd`` at that point
+(:mod:`hcs_tracer.points`).  Each finished task writes one *record*: a run
+file (:class:`hcs_tracer.store.RunFile`, readable by ``hcs-tracer inspect``)
+holding that single replica, written under a temporary name and renamed, so a
+killed sweep never leaves half a record.  Started again, a sweep skips every
+task whose record exists and was made with the same parameters, seed and
+package version, and refuses a record made otherwise (never reuses it
+silently).  When all records of a point exist, its summary (the ``hcs-tracer
+dsmc|edmd --json`` object, computed from the records as read back, so a
+resumed sweep gives the same numbers as an uninterrupted one) goes into
+``summary.json`` and ``summary.csv`` of the store.
+
+Store layout::
+
+    STORE/<grid point>/replica-0000.h5   one record per (point, replica)
+    STORE/summary.json                    [point summary, ...] of the complete points
+    STORE/summary.csv                     one row per complete point
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import importlib
+import itertools
+import json
+import os
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hcs_tracer import __version__
+
+from .cli import UsageError, _Parser
+from .replicas import replica_seeds, run_tasks, run_tasks_dask
+from .store import FORMAT, RunFile, json_default
+
+__all__ = ["Sweep", "SweepPoint", "load_config", "run_sweep", "CSV_RATIOS"]
+
+METHODS = ("dsmc", "edmd")
+SWEEP_KEYS = ("method", "grid", "store")
+# Options of hcs-tracer dsmc|edmd that are not a property of a point: how one
+# command runs and reports (set on the sweep's own command line or meaningless
+# here), and EDMD's per-run files of replica 0 (a sweep keeps only records).
+NOT_POINT_OPTIONS = ("help", "workers", "json", "quiet", "output", "trajectory",
+                     "frame_interval", "frame_clock", "collision_log", "log_tracers")
+CSV_RATIOS = 4  # c2/c1 ... c5/c4, as hcs-tracer compare
+
+
+@dataclass
+class SweepPoint:
+    """One point of the grid: its parameters, replica task and record directory."""
+
+    name: str                 # directory of its records: the grid coordinates
+    grid: dict                # the grid values of this point (config names)
+    method: str
+    params: object            # DSMCParameters | EDMDParameters
+    tracer_collisions: int    # requested over all replicas, as --tracer-collisions
+    replicas: int
+    seed: int                 # the run seed of hcs-tracer dsmc|edmd --seed
+    task: object              # picklable task(replica, seed, progress)
+    units_per_replica: int    # progress-bar units (counted tracer collisions) of one replica
+
+    @property
+    def seeds(self) -> list[int]:
+        return replica_seeds(self.seed, self.replicas)
+
+    def identity(self) -> dict:
+        """What a record of this point must say to be reused (besides replica and its seed)."""
+        return {"method": self.method, "package_version": __version__, "seed": self.seed,
+                "replicas": self.replicas, "tracer_collisions_requested": self.tracer_collisions,
+                "parameters": json.loads(json.dumps(self.params.to_dict(), default=json_default))}
+
+
+@dataclass
+class Sweep:
+    config: Path
+    method: str
+    store: Path
+    grid_keys: list
+    points: list = field(default_factory=list)
+
+    def record_path(self, point: SweepPoint, replica: int) -> Path:
+        return self.store / point.name / f"replica-{replica:04d}.h5"
+
+
+# ------------------------------------------------------------------ config
+def _point_parser(method: str):
+    """The ``hcs-tracer <method>`` parser and command module: the options a point takes."""
+    module = importlib.import_module(f"hcs_tracer.cmd_{method}")
+    sub = _Parser(prog="hcs-tracer").add_subparsers(parser_class=_Parser)
+    return module, module.add_parser(sub)
+
+
+def _coerce(key: str, value, action):
+    """A TOML value as the command's option would parse it; UsageError naming the key."""
+    if isinstance(value, (list, dict)):
+        raise UsageError(f"{key} must be a single value here (lists go in [grid]); got {value!r}")
+    if action.nargs == 0:  # a flag (store_true)
+        if not isinstance(value, bool):
+            raise UsageError(f"{key} must be true or false; got {value!r}")
+        return value
+    if isinstance(value, bool):
+        raise UsageError(f"{key} must be a number; got {value!r}")
+    if action.type is int:
+        if not isinstance(value, int):
+            raise UsageError(f"{key} must be an integer; got {value!r}")
+    elif action.type is float:
+        if not isinstance(value, (int, float)):
+            raise UsageError(f"{key} must be a number; got {value!r}")
+        value = float(value)
+    elif isinstance(value, float) and value.is_integer():  # a count such as 1e7 (parse_count)
+        value = str(int(value))
+    elif isinstance(value, (int, float)):
+        value = str(value)
+    elif not isinstance(value, str):
+        raise UsageError(f"{key}: unsupported value {value!r}")
+    if action.choices is not None and value not in action.choices:
+        raise UsageError(f"{key} must be one of {', '.join(map(str, action.choices))}; got {value!r}")
+    return value
+
+
+def _grid_label(value) -> str:
+    # repr keeps every digit of a float, so two grid values never share a directory
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _option_names_to_keys(message: str, keys) -> str:
+    """'--max-lag must be ...' -> 'max_lag must be ...': the config says max_lag."""
+    def key(m):
+        name = m.group(1).replace("-", "_")
+        return name if name in keys else m.group(0)
+
+    return re.sub(r"--([a-z][a-z0-9-]*)", key, message)
+
+
+def load_config(path) -> Sweep:
+    """Parse and check a sweep file; every point is built (no simulation run).
+
+    Raises UsageError (exit 2) with one line naming the offending key.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            cfg = tomllib.load(fh)
+    except OSError as exc:
+        raise UsageError(f"cannot read {path}: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"{path}: not valid TOML: {exc}") from None
+    method = cfg.get("method")
+    if method not in METHODS:
+        raise UsageError(f"{path}: method must be one of {', '.join(map(repr, METHODS))}; "
+                         f"got {method!r}")
+    module, parser = _point_parser(method)
+    actions = {a.dest: a for a in parser._actions if a.dest not in NOT_POINT_OPTIONS}
+    grid = cfg.get("grid", {})
+    if not isinstance(grid, dict):
+        raise UsageError(f"{path}: grid must be a table ([grid]) of lists")
+    scalars = {k: v for k, v in cfg.items() if k not in SWEEP_KEYS}
+    for key in list(scalars) + list(grid):
+        if key not in actions:
+            where = "grid." if key in grid else ""
+            raise UsageError(f"{path}: unknown key {where}{key} for method {method!r} "
+                             f"(known: {', '.join(sorted(actions))})")
+        if key in grid and key in scalars:
+            raise UsageError(f"{path}: {key} is given both as a scalar and in [grid]")
+    for key, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise UsageError(f"{path}: grid.{key} must be a non-empty list; got {values!r}")
+        values[:] = [_coerce_or_raise(path, f"grid.{key}", v, actions[key]) for v in values]
+        if len(set(map(_grid_label, values))) != len(values):
+            raise UsageError(f"{path}: grid.{key} lists a value twice: {values!r}")
+    for key, value in scalars.items():
+        scalars[key] = _coerce_or_raise(path, key, value, actions[key])
+    for key, action in actions.items():
+        if action.required and key not in grid and key not in scalars:
+            raise UsageError(f"{path}: {key} is required (in [grid] or as a scalar)")
+    store = cfg.get("store", f"{path.stem}.sweep")
+    if not isinstance(store, str) or not store:
+        raise UsageError(f"{path}: store must be a directory name; got {store!r}")
+    store = Path(store) if Path(store).is_absolute() else path.parent / store
+
+    defaults = {dest: a.default for dest, a in actions.items()}
+    defaults.update({k: None for k in NOT_POINT_OPTIONS if k != "help"})
+    sweep = Sweep(config=path, method=method, store=store, grid_keys=list(grid))
+    for combo in itertools.product(*grid.values()):
+        point_grid = dict(zip(grid, combo))
+        args = argparse.Namespace(**(defaults | scalars | point_grid))
+        name = ",".join(f"{k}={_grid_label(v)}" for k, v in point_grid.items()) or "point"
+        try:
+            sweep.points.append(_build_point(method, module, args, name, point_grid))
+        except ValueError as exc:
+            at = f" (point {name})" if point_grid else ""
+            raise UsageError(f"{path}{at}: {_option_names_to_keys(str(exc), actions)}") from None
+    return sweep
+
+
+def _coerce_or_raise(path, key, value, action):
+    try:
+        return _coerce(key, value, action)
+    except UsageError as exc:
+        raise UsageError(f"{path}: {exc}") from None
+
+
+def _build_point(method, module, args, name, grid) -> SweepPoint:
+    """The point the command ``hcs-tracer <method>`` would run with these options."""
+    from .points import dsmc_task, edmd_task
+
+    if method == "dsmc":
+        params, total, _ = module.build_parameters(args)
+        task, units = dsmc_task(params, total, args.replicas)
+    else:
+        params, total = module.build_parameters(args)
+        task, units = edmd_task(params, args.replicas)
+    return SweepPoint(name=name, grid=grid, method=method, params=params, tracer_collisions=total,
+                      replicas=args.replicas, seed=args.seed, task=task,
+                      units_per_replica=units // args.replicas)
+
+
+# ------------------------------------------------------------------ records
+def record_done(path: Path, point: SweepPoint, replica: int) -> bool:
+    """True if the record exists and was made by this task; False if absent.
+
+    A record made with other parameters, seed or package version raises
+    ValueError: reusing it would mix two different sweeps.
+    """
+    import h5py
+
+    if not path.exists():
+        return False
+    want = point.identity()
+    try:
+        with h5py.File(path, "r") as f:
+            a = f.attrs
+            if a.get("format") != FORMAT:
+                raise ValueError("not an hcs-tracer run file")
+            got = {"method": a.get("method"), "package_version": a.get("package_version"),
+                   "seed": int(a.get("seed", -1)), "replicas": int(a.get("replicas", -1)),
+                   "tracer_collisions_requested": int(a.get("tracer_collisions_requested", -1)),
+                   "parameters": json.loads(a.get("parameters", "null"))}
+            group = f.get(f"replicas/{replica:06d}")
+            got["replica_seed"] = None if group is None else int(group.attrs["seed"])
+    except (OSError, KeyError, ValueError) as exc:
+        raise ValueError(f"record {path} is unreadable ({exc}); delete it to recompute it") from None
+    want["replica_seed"] = point.seeds[replica]
+    differ = [k for k in want if got[k] != want[k]]
+    if "parameters" in differ:
+        keys = sorted(k for k in set(want["parameters"]) | set(got["parameters"] or {})
+                      if (got["parameters"] or {}).get(k) != want["parameters"].get(k))
+        differ[differ.index("parameters")] = "parameters (" + ", ".join(keys) + ")"
+    if differ:
+        raise ValueError(f"record {path} was made with other {', '.join(differ)} than this sweep "
+                         f"asks for: use another store, or delete the record to recompute it")
+    return True
+
+
+def write_record(path: Path, point: SweepPoint, replica: int, result, command: str) -> None:
+    """One finished task as a record, atomically (temporary file, then rename)."""
+    from .points import write_dsmc_replica, write_edmd_replica
+
+    units = importlib.import_module(f"{point.method}.simulation").UNITS
+    write = write_dsmc_replica if point.method == "dsmc" else write_edmd_replica
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with RunFile(tmp, method=point.method, parameters=point.params.to_dict(), seed=point.seed,
+                     units=units, command=command) as f:
+            f.h5.attrs["replicas"] = point.replicas
+            f.h5.attrs["tracer_collisions_requested"] = point.tracer_collisions
+            write(f, replica, point.seeds[replica], result)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def point_summary(sweep: Sweep, point: SweepPoint) -> dict:
+    """The ``hcs-tracer dsmc|edmd --json`` object of a point, from its records."""
+    import h5py
+
+    from .points import dsmc_summary, edmd_summary, read_replica
+
+    results = []
+    for i in range(point.replicas):
+        with h5py.File(sweep.record_path(point, i), "r") as f:
+            results.append(read_replica(f[f"replicas/{i:06d}"], point.method))
+    if point.method == "dsmc":
+        # the replicas ran at different times (maybe on different machines): their
+        # summed run time stands for the wall time of the point
+        wall = sum(r[1]["replica_wall_seconds"] for r in results)
+        return dsmc_summary(point.params, results, point.seed, point.tracer_collisions, wall)
+    return edmd_summary(point.params, results, point.seed, point.tracer_collisions, None)
+
+
+# ------------------------------------------------------------------ summaries
+def csv_row(sweep: Sweep, point: SweepPoint, s: dict) -> dict:
+    """One summary.csv row: the point, c_{k+1}/c_k and the MSD per collision ± SE, theory Omega."""
+    row = {"method": s["method"], "alpha": s["alpha"], "alpha0": s["alpha0"],
+           "mass_ratio": s["mass_ratio"], "size_ratio": s["size_ratio"]}
+    row.update({k: v for k, v in point.grid.items() if k not in row})
+    row.update({"seed": s["seed"], "replicas": s["replicas"],
+                "tracer_collisions": s["tracer_collisions"]})
+    for k in range(1, CSV_RATIOS + 1):
+        inside = k - 1 < len(s["ratios"])
+        row[f"c{k + 1}/c{k}"] = s["ratios"][k - 1] if inside else None
+        row[f"c{k + 1}/c{k}_se"] = s["ratios_se"][k - 1] if inside else None
+    row["msd_per_collision"] = s["msd_per_collision"]
+    row["msd_per_collision_se"] = s["msd_per_collision_se"]
+    row["omega_theory"] = s["theory"].get("perseverance")
+    row["msd_per_collision_theory"] = s["theory"].get("msd_per_collision")
+    return row
+
+
+def write_summaries(sweep: Sweep, summaries: dict) -> None:
+    """summary.json and summary.csv of the complete points (grid order), each written atomically."""
+    done = [p for p in sweep.points if p.name in summaries]
+    sweep.store.mkdir(parents=True, exist_ok=True)
+    text = json.dumps([summaries[p.name] for p in done], default=json_default, indent=1)
+    _replace_text(sweep.store / "summary.json", text + "\n")
+    rows = [csv_row(sweep, p, summaries[p.name]) for p in done]
+    tmp = sweep.store / f".summary.csv.{os.getpid()}.tmp"
+    with open(tmp, "w", newline="") as fh:
+        if rows:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    os.replace(tmp, sweep.store / "summary.csv")
+
+
+def _replace_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+# ------------------------------------------------------------------ run
+def run_sweep(sweep: Sweep, *, workers=None, client=None, quiet=False, command="") -> dict:
+    """Run every task without a matching record; returns counts and the point summaries.
+
+    ``client``: a ``distributed.Client`` (tasks on the cluster, records written
+    here); otherwise a local process pool of ``workers``.  A point's summary is
+    written as soon as its last record is, so an interrupted sweep loses
+    nothing that finished.
+    """
+    # check every existing record before running anything: a foreign record is an error now
+    jobs, owners, missing = [], [], {}
+    for point in sweep.points:
+        for i, seed in enumerate(point.seeds):
+            if not record_done(sweep.record_path(point, i), point, i):
+                jobs.append((point.task, i, seed))
+                owners.append(point)
+                missing[point.name] = missing.get(point.name, 0) + 1
+    summaries = {}
+    for point in sweep.points:
+        if point.name not in missing:
+            summaries[point.name] = point_summary(sweep, point)
+    write_summaries(sweep, summaries)
+
+    def on_result(j, result):
+        point, replica = owners[j], jobs[j][1]
+        write_record(sweep.record_path(point, replica), point, replica, result, command)
+        missing[point.name] -= 1
+        if missing[point.name] == 0:
+            summaries[point.name] = point_summary(sweep, point)
+            write_summaries(sweep, summaries)
+
+    desc = f"sweep {sweep.method}"
+    if client is not None:
+        run_tasks_dask(client, jobs, desc=desc, quiet=quiet, on_result=on_result)
+    else:
+        run_tasks(jobs, workers=workers, desc=desc, quiet=quiet, on_result=on_result,
+                  total=sum(p.units_per_replica for p in owners))
+    return {"tasks": sum(p.replicas for p in sweep.points), "computed": len(jobs),
+            "summaries": [summaries[p.name] for p in sweep.points]}

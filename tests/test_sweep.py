@@ -1,0 +1,195 @@
+"""`hcs-tracer sweep`: config checks, records, resuming, summaries equal to `hcs-tracer dsmc`, Dask."""
+
+import json
+import shutil
+
+import pytest
+
+from hcs_tracer.cli import main
+
+# the tiny DSMC point of test_cli_dsmc.py, at two alphas
+OPTIONS = dict(tracer_collisions=60000, replicas=2, seed=3, gas_particles=500, tracers=200,
+               max_lag=8, msd_max_collisions=16)
+ALPHAS = (0.8, 0.9)
+
+
+def _toml(value) -> str:
+    return json.dumps(value)  # numbers, strings, booleans and lists are valid TOML as JSON
+
+
+def write_config(directory, grid=None, name="tiny", **overrides):
+    """A sweep file in ``directory`` (store: ``<name>.sweep`` next to it)."""
+    options = {"method": "dsmc"} | OPTIONS | overrides
+    lines = [f"{k} = {_toml(v)}" for k, v in options.items() if v is not None]
+    lines.append("[grid]")
+    lines += [f"{k} = {_toml(v)}" for k, v in (grid or {"alpha": list(ALPHAS)}).items()]
+    path = directory / f"{name}.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def not_timing(summary: dict) -> dict:
+    """The summary without run times, which no two runs share."""
+    return {k: v for k, v in summary.items() if "seconds" not in k and "per_second" not in k}
+
+
+def run_json(capsys, argv):
+    code = main(argv)
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    return json.loads(captured.out)
+
+
+@pytest.fixture
+def count_tasks(monkeypatch):
+    """Counts replica tasks run (in-process: the sweeps here use --workers 1)."""
+    from dsmc.replicas import ReplicaTask
+
+    calls = []
+    original = ReplicaTask.__call__
+
+    def counted(self, replica, seed, progress):
+        calls.append((self.params.alpha, replica))
+        return original(self, replica, seed, progress)
+
+    monkeypatch.setattr(ReplicaTask, "__call__", counted)
+    return calls
+
+
+@pytest.fixture(scope="module")
+def done(tmp_path_factory):
+    """A finished 2-point x 2-replica sweep: (config, store, its summaries)."""
+    import io
+    from contextlib import redirect_stdout
+
+    directory = tmp_path_factory.mktemp("sweep")
+    config = write_config(directory)
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        assert main(["sweep", str(config), "--workers", "1", "--quiet", "--json"]) == 0
+    return config, directory / "tiny.sweep", json.loads(buf.getvalue())
+
+
+def copy_of(done, tmp_path):
+    """The finished sweep copied to tmp_path (tests that change the store use it)."""
+    config, store, summaries = done
+    shutil.copytree(store, tmp_path / "tiny.sweep")
+    return shutil.copy(config, tmp_path / "tiny.toml"), tmp_path / "tiny.sweep", summaries
+
+
+@pytest.mark.parametrize("change, word", [
+    (dict(colisions=5), "colisions"),                          # unknown key
+    (dict(output="x.h5"), "output"),                           # a per-command option, not a point's
+    (dict(method="md"), "method"),
+    (dict(max_lag=0), "max_lag"),
+    (dict(max_lag=8.5), "max_lag"),                            # wrong type
+    (dict(replicas=0), "replicas"),
+    (dict(tracer_collisions=500), "tracer_collisions"),        # too few for K (dsmc's own check)
+    (dict(tracer_collisions="abc"), "tracer_collisions"),
+    (dict(store=3), "store"),
+    (dict(grid={"alpha": [0.8, 1.5]}), "alpha"),               # refused by the dsmc checks
+    (dict(grid={"alpha": 0.8}), "grid.alpha"),                 # not a list
+    (dict(grid={"alpha": [0.8, 0.8]}), "grid.alpha"),
+    (dict(grid={"alpha": [0.8], "seed": [1, 2]}), "seed"),     # both scalar and grid
+    (dict(grid={"mass_ratio": [1.0]}), "alpha"),               # required
+    (dict(grid={"alpha": [0.8], "particles": [10]}), "particles"),  # an edmd option
+])
+def test_config_errors_exit_2_naming_the_key(change, word, tmp_path, capsys):
+    grid = change.pop("grid", None)
+    config = write_config(tmp_path, grid=grid, **change)
+    assert main(["sweep", str(config), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert word in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "tiny.sweep").exists()  # checked before running anything
+
+
+def test_records_and_summaries_equal_hcs_tracer_dsmc(done, capsys):
+    config, store, summaries = done
+    assert sorted(p.name for p in store.iterdir()) == ["alpha=0.8", "alpha=0.9", "summary.csv",
+                                                       "summary.json"]
+    assert sorted(p.name for p in (store / "alpha=0.8").iterdir()) == ["replica-0000.h5",
+                                                                       "replica-0001.h5"]
+    assert json.loads((store / "summary.json").read_text()) == summaries
+    small = [f"--{k.replace('_', '-')}={v}" for k, v in OPTIONS.items()]
+    for alpha, s in zip(ALPHAS, summaries):
+        ref = run_json(capsys, ["dsmc", f"--alpha={alpha}", *small, "--quiet", "--json",
+                                "--workers", "1"])
+        assert not_timing(s) == not_timing(ref)  # exactly, not approximately
+    rows = (store / "summary.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[0].startswith("method,alpha,alpha0,mass_ratio,size_ratio")
+    assert "c5/c4_se" in rows[0] and "omega_theory" in rows[0]
+    assert float(rows[1].split(",")[8]) == summaries[0]["ratios"][0]
+    info = run_json(capsys, ["inspect", str(store / "alpha=0.9" / "replica-0001.h5"), "--json"])
+    assert info["seed"] == 3 and info["parameters"]["alpha"] == 0.9
+    assert [r["index"] for r in info["replicas"]] == [1]
+
+
+def test_rerun_recomputes_nothing(done, tmp_path, count_tasks, capsys):
+    config, store, summaries = copy_of(done, tmp_path)
+    records = sorted(store.glob("*/replica-*.h5"))
+    mtimes = [p.stat().st_mtime_ns for p in records]
+    assert main(["sweep", str(config), "--workers", "1", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "4 tasks (0 run now, 4 already in the store)" in out and "0.8" in out
+    assert count_tasks == []
+    assert [p.stat().st_mtime_ns for p in records] == mtimes
+    assert json.loads((store / "summary.json").read_text()) == summaries
+
+
+def test_deleted_record_alone_is_recomputed(done, tmp_path, count_tasks, capsys):
+    config, store, summaries = copy_of(done, tmp_path)
+    (store / "alpha=0.9" / "replica-0001.h5").unlink()
+    (store / "summary.json").unlink()
+    again = run_json(capsys, ["sweep", str(config), "--workers", "1", "--quiet", "--json"])
+    assert count_tasks == [(0.9, 1)]
+    assert [not_timing(s) for s in again] == [not_timing(s) for s in summaries]
+    assert again[0] == summaries[0]  # the untouched point: even its recorded run times
+
+
+def test_record_with_other_parameters_is_refused(done, tmp_path, count_tasks, capsys):
+    config, store, _ = copy_of(done, tmp_path)
+    before = (store / "alpha=0.8" / "replica-0000.h5").read_bytes()
+    config = write_config(tmp_path, gas_particles=600)  # same store, other parameters
+    assert main(["sweep", str(config), "--workers", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "gas_particles" in err and "replica-0000.h5" in err and "Traceback" not in err
+    assert count_tasks == []
+    assert (store / "alpha=0.8" / "replica-0000.h5").read_bytes() == before
+    config = write_config(tmp_path, seed=4)
+    assert main(["sweep", str(config), "--workers", "1", "--quiet"]) == 2
+    assert "seed" in capsys.readouterr().err
+
+
+def test_dask_cluster_gives_identical_results(done, tmp_path, capsys):
+    distributed = pytest.importorskip("distributed")
+    _, _, summaries = done
+    config = write_config(tmp_path, name="dask")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        out = run_json(capsys, ["sweep", str(config), "--scheduler", cluster.scheduler_address,
+                                "--quiet", "--json"])
+    assert [not_timing(s) for s in out] == [not_timing(s) for s in summaries]
+    assert len(list((tmp_path / "dask.sweep").glob("*/replica-*.h5"))) == 4
+
+
+def test_scheduler_without_distributed_says_what_to_install(tmp_path, monkeypatch, capsys):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    config = write_config(tmp_path)
+    assert main(["sweep", str(config), "--scheduler", "tcp://127.0.0.1:8786", "--quiet"]) == 2
+    assert "pip install 'hcs-tracer[distributed]'" in capsys.readouterr().err
+
+
+def test_edmd_sweep_equals_hcs_tracer_edmd(tmp_path, capsys):
+    edmd = dict(tracer_collisions=4000, replicas=2, seed=2, max_lag=4, transient=2,
+                tracer_fraction=0.1)
+    config = write_config(tmp_path, grid={"alpha": [0.9], "particles": [200, 300]},
+                          **({k: None for k in OPTIONS} | edmd | {"method": "edmd"}))
+    out = run_json(capsys, ["sweep", str(config), "--workers", "1", "--quiet", "--json"])
+    ref = run_json(capsys, ["edmd", "--alpha", "0.9", "--particles", "300", "--quiet", "--json",
+                            "--workers", "1",
+                            *[f"--{k.replace('_', '-')}={v}" for k, v in edmd.items()]])
+    assert [s["particles"] for s in out] == [200, 300]
+    assert not_timing(out[1]) == not_timing(ref)
+    assert "particles" in (tmp_path / "tiny.sweep" / "summary.csv").read_text().splitlines()[0]
