@@ -62,7 +62,7 @@ def superblock_cost(max_lag, grid, capacity, reps=2000):
     ring = np.random.default_rng(0).normal(size=(1, capacity, 3)).cumsum(axis=1)
     lag = np.zeros(max_lag)
     win = np.zeros(grid.size)
-    scratch = _kernels.new_scratch(capacity, max_lag, grid.size)
+    scratch = _kernels.new_scratch(capacity, max_lag)
     _superblock_loop(ring, 10 * B, grid, lag, win, scratch, 1)
     best = np.inf
     for _ in range(3):
@@ -74,10 +74,10 @@ def superblock_cost(max_lag, grid, capacity, reps=2000):
 
 @numba.njit
 def _superblock_loop(ring, s0, grid, lag, win, scratch, reps):
-    PX, PY, PZ, RX, RY, RZ, acc, tree = scratch
+    PX, PY, PZ, RX, RY, RZ, acc = scratch
     for _ in range(reps):
         _kernels.superblock_sums(ring, 0, s0, _kernels.SUPERBLOCK, grid, lag, win,
-                                 PX, PY, PZ, RX, RY, RZ, acc, tree)
+                                 PX, PY, PZ, RX, RY, RZ, acc)
 
 
 def run(n_tracers, max_lag, msd_max, n_events, chunk, seed=1):

@@ -244,6 +244,34 @@ def test_fast_check_finds_the_first_bad_row_of_the_reference_check():
         assert bad == row, (trial, bad, row, code)
 
 
+
+def test_fast_check_across_blocks_and_with_zero_components():
+    """check_rows checks blocks of CHECK_BLOCK rows in vectorised passes and re-checks a block
+    row by row when a velocity component squares to zero: a valid row with zero components
+    must pass, and the first bad row of a later block must still be the one reported."""
+    from analysis import _kernels
+    rng = np.random.default_rng(11)
+    ev = random_events(rng, 7, np.full(7, (5 * _kernels.CHECK_BLOCK) // 14))
+    last = np.full(7, -np.inf)
+    for trial in range(30):
+        f = {k: getattr(ev, k).copy() for k in ("tracer", "time", "position", "v_pre", "v_post")}
+        rows = rng.integers(len(ev), size=5)
+        f["v_pre"][rows[0], rng.integers(3)] = 0.0          # valid: one component zero
+        f["v_post"][rows[1], :2] = 1e-200                    # valid: |v|^2 > 0 from z
+        if trial % 3:
+            f["v_pre"][rows[2]] = [0.0, -0.0, 1e-170]          # zero speed (underflow)
+        if trial % 2:
+            f["time"][rows[3]] -= 50.0
+        if trial % 5 == 0:
+            f["position"][rows[4], 2] = np.inf
+        latest = last.copy()
+        bad = _kernels.check_rows(*f.values(), latest)
+        code, row = _kernels.validate_chunk(*f.values(), 7, last)
+        assert bad == row, (trial, bad, row, code)
+        if row < 0:
+            np.testing.assert_array_equal(latest, [f["time"][f["tracer"] == t].max()
+                                                   for t in range(7)])
+
 def test_chunking_gives_identical_sums(small):
     nt, ev = small
     whole = TracerAccumulator(nt, **OPTS).accumulate(ev).totals()

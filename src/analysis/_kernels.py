@@ -20,7 +20,9 @@ State layout (one row per tracer ``t``; B = SUPERBLOCK = 128, hm = max(K, N_max)
 A chunk is first checked as a whole (``check_rows``: nothing is written before
 every row is known to be valid), then folded in row by row (``fold_rows``).
 Per event only the cheap statistics are updated (velocities, |r|, tau,
-histograms, MSD(t)); the O(K + G) pair and window sums are computed in
+histograms, MSD(t)), one row at a time straight from the tracer's record (with
+random tracers a run of rows of one tracer is almost always a single row, so
+keeping sums in registers across a run only cost instructions); the O(K + G) pair and window sums are computed in
 *super-blocks*: whenever a tracer completes B counted collisions, the pairs and
 windows that END at those B collisions are summed from its buffer in one
 vectorised pass (``superblock_sums``) and added to its sums.  The super-blocks
@@ -30,17 +32,27 @@ totals are read.  Every per-tracer sum is therefore updated by the same
 operations in the same order whatever the chunking or the interleaving of the
 tracers, and totals are reductions over tracers in index order: any chunking
 gives bit-identical results.  No kernel uses ``reassoc`` fast-math: every
-reduction's order is written out (the lag sums in explicit 8-wide vectors of
-fused multiply-adds, ``_lag_quads``; the window sums by a fixed halving tree),
-``contract`` is used in the super-block only, and the results are the same bits
-whether LLVM targets AVX-512 or AVX2 (checked).
+reduction's order is written out in LLVM IR (the lag sums in explicit 8-wide
+vectors of fused multiply-adds, ``_lag_blocks``; the window sums by a fixed
+halving tree, ``_window_tree``), no kernel uses ``contract``, and the results are
+the same bits whether LLVM targets AVX-512 or AVX2 (checked with
+``NUMBA_CPU_NAME=haswell``).
 
 Speed notes (measured): no array views, calls with array arguments or
 numba-inlined helpers inside the per-event loop (each costs NRT reference
-counting per event, ~20x the arithmetic); histogram increments rotate over
+counting per event, ~20x the arithmetic); unsigned indices wherever a loop should
+vectorise (numba's wrap-around of negative indices otherwise turns contiguous
+loads into gathers, 4x slower in check_rows); histogram increments rotate over
 HIST_COPIES copies (consecutive events often hit the same bin, and the CPU
 mispredicts such store->load dependences); the per-tracer state of the row
 PREFETCH rows ahead is prefetched (rows of random tracers miss the caches).
+The lag kernel keeps up to 64 lags in zmm registers and lets each loaded vector
+serve four rows (3 vector loads per 12 FMAs, before 13 per 12 multiply-adds): 22 ->
+6.4 ns per event at K = 64 (unaligned 512-bit loads that straddle cache lines
+were its bound); the window tree in registers: 8 -> 4.4 ns at 12 grid points;
+the vectorised check: 6.1 -> 3.6-3.9 ns per row with the chunk in cache (from
+DRAM both stay at the memory bandwidth, ~7-9 ns per 88-byte row).  The
+512-bit hint (``min-legal-vector-width``) made no measurable difference here.
 """
 
 from __future__ import annotations
@@ -92,11 +104,25 @@ def _prefetch(typingctx, arr, i, j):
 
 
 VECTOR = 8        # doubles per explicit vector of the lag kernel (zmm with AVX-512, else split)
+LAG_ROWS = 4      # rows r_y, r_{y+8}, r_{y+16}, r_{y+24} that share every loaded vector
+LAG_SEGMENT = 8   # lag vectors (64 lags) kept in registers per pass over the rows
 
 
-def _lag_codegen(group):
-    """LLVM IR of acc[m] += sum over the rows y of `group` consecutive collisions of
-    r_y . R_{y+m}, m = 0..nlag-1 in <VECTOR x double> steps, for n groups of rows."""
+def _min_legal_vector_width(fn):
+    """Let the x86 backend keep 512-bit vectors in `fn` (it prefers 256-bit ones otherwise);
+    a speed hint only: without it the vectors are split, with the same results."""
+    try:
+        fn.attributes.add('"min-legal-vector-width"="512"')
+    except ValueError:
+        try:  # llvmlite validates attribute names against a fixed list
+            set.add(fn.attributes, '"min-legal-vector-width"="512"')
+        except Exception:  # noqa: BLE001 - a future llvmlite: do without the hint
+            pass
+
+
+def _lag_codegen(rows_total):
+    """LLVM IR of the lag kernel (see _lag_blocks) for a super-block of `rows_total` rows."""
+    assert rows_total % (VECTOR * LAG_ROWS) == 0
 
     def codegen(context, builder, signature, args):
         f64 = ir.DoubleType()
@@ -105,87 +131,102 @@ def _lag_codegen(group):
         vty = ir.VectorType(f64, VECTOR)
         ptrs = [context.make_array(signature.args[k])(context, builder, args[k]).data
                 for k in range(4)]
-        ngroups = context.cast(builder, args[4], signature.args[4], types.int64)
+        nrows = context.cast(builder, args[4], signature.args[4], types.int64)
         nlag = context.cast(builder, args[5], signature.args[5], types.int64)
         fma = cgutils.get_or_insert_function(
             builder.module, ir.FunctionType(vty, [vty, vty, vty]), f"llvm.fma.v{VECTOR}f64")
         fn = builder.function
-        # let the x86 backend keep 512-bit vectors (it prefers 256-bit ones otherwise); a
-        # speed hint only: without it the vectors are split, with the same results
-        try:
-            fn.attributes.add('"min-legal-vector-width"="512"')
-        except ValueError:
-            try:  # llvmlite validates attribute names against a fixed list
-                set.add(fn.attributes, '"min-legal-vector-width"="512"')
-            except Exception:  # noqa: BLE001 - a future llvmlite: do without the hint
-                pass
-        pre = builder.block
-        loop_y = fn.append_basic_block("lag.y")
-        loop_m = fn.append_basic_block("lag.m")
-        next_y = fn.append_basic_block("lag.y.next")
-        done = fn.append_basic_block("lag.done")
-        zero = ir.Constant(i64, 0)
-        builder.cbranch(builder.icmp_signed(">", ngroups, zero), loop_y, done)
-        builder.position_at_end(loop_y)
-        y = builder.phi(i64)
-        y.add_incoming(zero, pre)
-        first = builder.mul(y, ir.Constant(i64, group))
-        rows = [builder.add(first, ir.Constant(i64, g)) for g in range(group)]
+        _min_legal_vector_width(fn)
+        c64 = lambda v: ir.Constant(i64, v)  # noqa: E731
+
+        def vptr(p, i):
+            return builder.bitcast(builder.gep(p, [i]), vty.as_pointer())
+
+        def vload(p, i):
+            ld = builder.load(vptr(p, i))
+            ld.align = 8
+            return ld
 
         def broadcast(x):
             v = builder.insert_element(ir.Constant(vty, ir.Undefined), x, ir.Constant(i32, 0))
             return builder.shuffle_vector(v, ir.Constant(vty, ir.Undefined),
                                           ir.Constant(ir.VectorType(i32, VECTOR), [0] * VECTOR))
 
-        r_now = [[broadcast(builder.load(builder.gep(p, [r]))) for p in ptrs[:3]] for r in rows]
-        builder.branch(loop_m)
-        builder.position_at_end(loop_m)
-        m = builder.phi(i64)
-        m.add_incoming(zero, loop_y)
-
-        def vload(p, i):
-            ld = builder.load(builder.bitcast(builder.gep(p, [i]), vty.as_pointer()))
-            ld.align = 8
-            return ld
-
-        terms = []
-        for g, r in enumerate(rows):
-            q = builder.add(r, m)
-            vx, vy, vz = (vload(p, q) for p in ptrs[:3])
-            s = builder.fmul(r_now[g][0], vx)
-            s = builder.call(fma, [r_now[g][1], vy, s])
-            s = builder.call(fma, [r_now[g][2], vz, s])
-            terms.append(s)
-        while len(terms) > 1:                 # ((t0 + t1) + (t2 + t3))
-            terms = [builder.fadd(terms[k], terms[k + 1]) for k in range(0, len(terms), 2)]
-        accp = builder.bitcast(builder.gep(ptrs[3], [m]), vty.as_pointer())
-        old = builder.load(accp)
-        old.align = 8
-        st = builder.store(builder.fadd(old, terms[0]), accp)
-        st.align = 8
-        m_next = builder.add(m, ir.Constant(i64, VECTOR))
-        m.add_incoming(m_next, loop_m)
-        builder.cbranch(builder.icmp_signed("<", m_next, nlag), loop_m, next_y)
-        builder.position_at_end(next_y)
-        y_next = builder.add(y, ir.Constant(i64, 1))
-        y.add_incoming(y_next, next_y)
-        builder.cbranch(builder.icmp_signed("<", y_next, ngroups), loop_y, done)
+        nblk = builder.sdiv(nlag, c64(VECTOR))
+        pre = builder.block
+        seg_head = fn.append_basic_block("lag.segment")
+        seg_next = fn.append_basic_block("lag.segment.next")
+        done = fn.append_basic_block("lag.done")
+        builder.cbranch(builder.icmp_signed(">", nblk, c64(0)), seg_head, done)
+        builder.position_at_end(seg_head)
+        seg0 = builder.phi(i64)
+        seg0.add_incoming(c64(0), pre)
+        left = builder.sub(nblk, seg0)
+        nseg = builder.select(builder.icmp_signed("<", left, c64(LAG_SEGMENT)), left,
+                              c64(LAG_SEGMENT))
+        switch = builder.switch(nseg, seg_next)
+        groups = rows_total // LAG_ROWS         # (row0, rows row0 + 8a): 8 per 32 rows
+        for k in range(1, LAG_SEGMENT + 1):
+            # a pass with k lag vectors in registers: acc[8 (seg0 + b) + lane], b < k
+            entry = fn.append_basic_block(f"lag.k{k}")
+            switch.add_case(ir.Constant(i64, k), entry)
+            body = fn.append_basic_block(f"lag.k{k}.rows")
+            tail = fn.append_basic_block(f"lag.k{k}.store")
+            builder.position_at_end(entry)
+            lag0 = builder.mul(seg0, c64(VECTOR))
+            init = [vload(ptrs[3], builder.add(lag0, c64(VECTOR * b))) for b in range(k)]
+            builder.branch(body)
+            builder.position_at_end(body)
+            g = builder.phi(i64)
+            g.add_incoming(c64(0), entry)
+            acc_phi = []
+            for b in range(k):
+                ph = builder.phi(vty)
+                ph.add_incoming(init[b], entry)
+                acc_phi.append(ph)
+            acc = list(acc_phi)
+            # row0 = 32 (g // 8) + g % 8; rows row0 + 8a, a < LAG_ROWS (zero at or past nrows)
+            row0 = builder.add(builder.mul(builder.sdiv(g, c64(VECTOR)),
+                                           c64(VECTOR * LAG_ROWS)),
+                               builder.srem(g, c64(VECTOR)))
+            r_row = []
+            for a in range(LAG_ROWS):
+                row = builder.add(row0, c64(VECTOR * a))
+                live = builder.icmp_signed("<", row, nrows)
+                r_row.append([broadcast(builder.select(live, builder.load(builder.gep(p, [row])),
+                                                       ir.Constant(f64, 0.0)))
+                              for p in ptrs[:3]])
+            off0 = builder.add(row0, lag0)
+            for q in range(k + LAG_ROWS - 1):
+                # R[row0 + 8 (seg0 + q) + lane] is the partner of row row0 + 8a at lag
+                # vector b = q - a: one load serves up to LAG_ROWS rows
+                o = builder.add(off0, c64(VECTOR * q))
+                vx, vy, vz = (vload(p, o) for p in ptrs[:3])
+                for a in range(LAG_ROWS):
+                    b = q - a
+                    if 0 <= b < k:
+                        rx, ry, rz = r_row[a]
+                        s = builder.call(fma, [rx, vx, acc[b]])
+                        s = builder.call(fma, [ry, vy, s])
+                        acc[b] = builder.call(fma, [rz, vz, s])
+            g_next = builder.add(g, c64(1))
+            g.add_incoming(g_next, body)
+            for ph, v in zip(acc_phi, acc):
+                ph.add_incoming(v, body)
+            builder.cbranch(builder.icmp_signed("<", g_next, c64(groups)), body, tail)
+            builder.position_at_end(tail)
+            for b in range(k):
+                st = builder.store(acc[b], vptr(ptrs[3], builder.add(lag0, c64(VECTOR * b))))
+                st.align = 8
+            builder.branch(seg_next)
+        builder.position_at_end(seg_next)
+        seg_new = builder.add(seg0, c64(LAG_SEGMENT))
+        seg0.add_incoming(seg_new, seg_next)
+        builder.cbranch(builder.icmp_signed("<", seg_new, nblk), seg_head, done)
         builder.position_at_end(done)
         return context.get_dummy_value()
 
     return codegen
-
-
-@intrinsic
-def _lag_quads(typingctx, RX, RY, RZ, acc, ngroups, nlag):
-    """acc[m] += ((r_a . R_{a+m} + r_b . R_{b+m}) + (r_c . R_{c+m} + r_d . R_{d+m})) for the
-    rows (a, b, c, d) = 4y .. 4y+3, y < ngroups, m < nlag (a multiple of VECTOR; R, acc
-    padded): explicit fused multiply-adds in a fixed order (no reassociation), in vectors."""
-    for a in (RX, RY, RZ, acc):
-        if not (isinstance(a, types.Array) and a.ndim == 1 and a.dtype == types.float64
-                and a.layout == "C"):
-            return None
-    return types.void(RX, RY, RZ, acc, ngroups, nlag), _lag_codegen(4)
 
 
 # Columns of the per-tracer scalar sums (the order of totals["sums"]).
@@ -261,38 +302,67 @@ def validate_chunk(tracer, time, position, v_pre, v_post, n_tracers, last_time):
     return OK, -1
 
 
-@numba.njit(cache=True)
+CHECK_BLOCK = 1024   # rows whose values are checked in one vectorised pass
+
+
+@numba.njit(cache=True, error_model="numpy")
 def check_rows(tracer, time, position, v_pre, v_post, latest):
     """The fast check of a chunk: -1 if every row is valid (as validate_chunk decides), else
     the number of rows checked before the first invalid one.
 
     ``latest`` (n_tracers,) holds the time of every tracer's last row and is updated to the
     end of the chunk; on failure the caller restores the entries of the rows checked.
+    Blocks of CHECK_BLOCK rows: first vectorised passes without branches over each array
+    (tracer range; x - x != 0, which is false exactly for a finite x; and velocity components
+    whose square is 0), then the time order per tracer.  A zero speed needs three components
+    whose squares are 0 (a sum of non-negative numbers is 0 only if all of them are), so a
+    block in which any velocity component squares to 0, or with a bad value, is checked again
+    row by row, in the same order as validate_chunk: the first invalid row is the one reported.
     """
     n_tracers = latest.shape[0]
     n = tracer.shape[0]
-    for i in range(n):
-        t = tracer[i]
-        ti = time[i]
-        px = position[i, 0]
-        py = position[i, 1]
-        pz = position[i, 2]
-        ax = v_pre[i, 0]
-        ay = v_pre[i, 1]
-        az = v_pre[i, 2]
-        bx = v_post[i, 0]
-        by = v_post[i, 1]
-        bz = v_post[i, 2]
-        # x - x is 0 for a finite x and NaN otherwise: one test for all ten numbers
-        nonfinite = ((ti - ti) + (px - px) + (py - py) + (pz - pz) + (ax - ax) + (ay - ay)
-                     + (az - az) + (bx - bx) + (by - by) + (bz - bz))
-        v1sq = ax * ax + ay * ay + az * az
-        v2sq = bx * bx + by * by + bz * bz
-        if (t < 0 or t >= n_tracers or nonfinite != 0.0 or v1sq == 0.0 or v2sq == 0.0):
-            return i
-        if ti < latest[t]:
-            return i
-        latest[t] = ti
+    pos = position.reshape(3 * n)
+    va = v_pre.reshape(3 * n)
+    vb = v_post.reshape(3 * n)
+    for a0 in range(0, n, CHECK_BLOCK):
+        a1 = min(n, a0 + CHECK_BLOCK)
+        suspect = False
+        # unsigned indices: no wrap-around of negative ones, so that the loops vectorise
+        for i in range(np.uint64(a0), np.uint64(a1)):
+            t = tracer[i]
+            ti = time[i]
+            suspect |= (t < 0) | (t >= n_tracers) | (ti - ti != 0.0)
+        for k in range(np.uint64(3 * a0), np.uint64(3 * a1)):
+            x = pos[k]
+            a = va[k]
+            b = vb[k]
+            suspect |= (x - x != 0.0) | (a - a != 0.0) | (b - b != 0.0) | (a * a == 0.0) \
+                | (b * b == 0.0)
+        if suspect:
+            for i in range(a0, a1):
+                t = tracer[i]
+                ti = time[i]
+                k = 3 * i
+                nonfinite = ((ti - ti) + (pos[k] - pos[k]) + (pos[k + 1] - pos[k + 1])
+                             + (pos[k + 2] - pos[k + 2]) + (va[k] - va[k])
+                             + (va[k + 1] - va[k + 1]) + (va[k + 2] - va[k + 2])
+                             + (vb[k] - vb[k]) + (vb[k + 1] - vb[k + 1]) + (vb[k + 2] - vb[k + 2]))
+                v1sq = va[k] * va[k] + va[k + 1] * va[k + 1] + va[k + 2] * va[k + 2]
+                v2sq = vb[k] * vb[k] + vb[k + 1] * vb[k + 1] + vb[k + 2] * vb[k + 2]
+                if (t < 0 or t >= n_tracers or nonfinite != 0.0 or v1sq == 0.0
+                        or v2sq == 0.0):
+                    return i
+                if ti < latest[t]:
+                    return i
+                latest[t] = ti
+            continue
+        for i in range(a0, a1):
+            ui = np.uint64(i)
+            ut = np.uint64(tracer[ui])
+            ti = time[ui]
+            if ti < latest[ut]:
+                return i
+            latest[ut] = ti
     return -1
 
 
@@ -409,38 +479,111 @@ def bin_indices(edges, layout, table_bin, table_split, x):
 
 
 SUPERBLOCK = 128
+
+
+@intrinsic
+def _lag_blocks(typingctx, RX, RY, RZ, acc, nrows, nlag):
+    """acc[m] += sum over the rows y < nrows of R_y . R_{y+m}, m < nlag (a multiple of VECTOR;
+    R zero-padded to SUPERBLOCK + nlag, acc to nlag), for the SUPERBLOCK rows of a super-block.
+
+    Register blocking: the rows y, y+8, y+16, y+24 are taken together, so that each loaded
+    vector R[y + 8q : y + 8q + 8] serves the lag vectors q, q-1, q-2, q-3 of the four rows,
+    and up to LAG_SEGMENT lag vectors stay in registers for a whole pass over the rows.
+    Fixed order, whatever the CPU: every lane m of acc is updated row by row, in the order
+    y = 32c + d + 8a (c, d, a ascending), by acc = fma(z, z', fma(y, y', fma(x, x', acc)))
+    (explicit fused multiply-adds, no reassociation; the zero rows y >= nrows add zeros).
+    """
+    for a in (RX, RY, RZ, acc):
+        if not (isinstance(a, types.Array) and a.ndim == 1 and a.dtype == types.float64
+                and a.layout == "C"):
+            return None
+    return types.void(RX, RY, RZ, acc, nrows, nlag), _lag_codegen(SUPERBLOCK)
 HIST_COPIES = 8
 PREFETCH_HOT = 24     # rows ahead whose tracer's hot record is prefetched
 PREFETCH_RING = 12    # rows ahead whose tracer's next buffer slot is prefetched
 STATS_BLOCK = 256     # rows whose free paths and times are binned in one pass
 
 
+def _window_codegen(context, builder, signature, args):
+    """LLVM IR of _window_tree."""
+    f64 = ir.DoubleType()
+    i64 = ir.IntType(64)
+    vty = ir.VectorType(f64, VECTOR)
+    ity = ir.VectorType(i64, VECTOR)
+    ptrs = [context.make_array(signature.args[k])(context, builder, args[k]).data
+            for k in range(3)]
+    a0, N, nw = (context.cast(builder, args[k], signature.args[k], types.int64)
+                 for k in range(3, 6))
+    _min_legal_vector_width(builder.function)
+    lo = builder.sub(a0, N)
+    nw_v = builder.insert_element(ir.Constant(ity, ir.Undefined), nw, ir.Constant(i64, 0))
+    nw_v = builder.shuffle_vector(nw_v, ir.Constant(ity, ir.Undefined),
+                                  ir.Constant(ir.VectorType(ir.IntType(32), VECTOR),
+                                              [0] * VECTOR))
+    zero_v = ir.Constant(vty, [0.0] * VECTOR)
+
+    def vload(p, i):
+        ld = builder.load(builder.bitcast(builder.gep(p, [i]), vty.as_pointer()))
+        ld.align = 8
+        return ld
+
+    tree = []
+    for k in range(SUPERBLOCK // VECTOR):
+        off = ir.Constant(i64, VECTOR * k)
+        d = [builder.fsub(vload(p, builder.add(a0, off)), vload(p, builder.add(lo, off)))
+             for p in ptrs]
+        sq = builder.fadd(builder.fadd(builder.fmul(d[0], d[0]), builder.fmul(d[1], d[1])),
+                          builder.fmul(d[2], d[2]))
+        lanes = ir.Constant(ity, list(range(VECTOR * k, VECTOR * (k + 1))))
+        tree.append(builder.select(builder.icmp_signed("<", lanes, nw_v), sq, zero_v))
+    while len(tree) > 1:                       # value l += value l + h, h = 64, 32, 16, 8
+        h = len(tree) // 2
+        tree = [builder.fadd(tree[k], tree[k + h]) for k in range(h)]
+    e = [builder.extract_element(tree[0], ir.Constant(i64, k)) for k in range(VECTOR)]
+    while len(e) > 1:                          # ((e0 + e1) + (e2 + e3)) + ((e4 + e5) + ...)
+        e = [builder.fadd(e[k], e[k + 1]) for k in range(0, len(e), 2)]
+    return e[0]
+
+
+@intrinsic
+def _window_tree(typingctx, PX, PY, PZ, a0, N, nw):
+    """Sum over l < nw (<= SUPERBLOCK) of |P[a0 + l] - P[a0 - N + l]|^2 (P = PX, PY, PZ, read
+    up to a0 + SUPERBLOCK): the squares zero-padded to SUPERBLOCK values and added up by a
+    fixed halving tree (value l += value l + h, h = 64, 32, ..., 1), in vectors."""
+    for a in (PX, PY, PZ):
+        if not (isinstance(a, types.Array) and a.ndim == 1 and a.dtype == types.float64
+                and a.layout == "C"):
+            return None
+    return types.float64(PX, PY, PZ, a0, N, nw), _window_codegen
+
+
 @numba.njit(cache=True)
-def new_scratch(C, K, G):
-    """Work arrays of superblock_sums: positions PX, PY, PZ (C), displacements RX, RY, RZ
-    (SUPERBLOCK + Kv + 4), lag partial sums (Kv = K rounded up to VECTOR), window partial
-    sums (SUPERBLOCK)."""
+def new_scratch(C, K):
+    """Work arrays of superblock_sums: positions PX, PY, PZ (C, padded to 2 C - SUPERBLOCK for
+    the window vectors), displacements RX, RY, RZ (SUPERBLOCK + Kv + 4) and lag partial sums
+    (Kv = K rounded up to VECTOR)."""
     kv = (K + VECTOR - 1) // VECTOR * VECTOR
     n = SUPERBLOCK + kv + 4
-    return (np.empty(C), np.empty(C), np.empty(C), np.zeros(n), np.zeros(n), np.zeros(n),
-            np.empty(kv), np.empty(SUPERBLOCK))
+    c = 2 * C - SUPERBLOCK
+    return (np.zeros(c), np.zeros(c), np.zeros(c), np.zeros(n), np.zeros(n), np.zeros(n),
+            np.empty(kv))
 
 
-@numba.njit(cache=True, fastmath={"contract"}, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def superblock_sums(ring, t, s0, nb, msd_grid, lag_out, win_out,
-                    PX, PY, PZ, RX, RY, RZ, acc, tree):
+                    PX, PY, PZ, RX, RY, RZ, acc):
     """Add to lag_out / win_out the pairs and windows ending at collisions s0 .. s0+nb-1.
 
     Pairs (r_{jj-m}, r_jj) with jj - m >= 1, m = 0..K-1; windows P_jj - P_{jj-N} with
     jj >= N.  Reads the tracer's buffer ring[t] only (slot u = collision s0 - hm + u).
     The summation order depends on (s0, nb) only, never on chunking:
 
-    - lags: acc[m] = sum over the collisions, newest first, four at a time, of
-      ((r_a . r_{a-m}) + (r_b . r_{b-m})) + ((r_c . r_{c-m}) + (r_d . r_{d-m})), in explicit
-      8-wide vectors over m (_lag_quads: no reduction, no reassociation); missing partners
-      r_i (i < 1) and the padding are zeros, which add exactly nothing;
+    - lags: acc[m] = sum over the block's collisions, in the fixed order of _lag_blocks, of
+      r_y . r_{y+m} (displacements newest first), in explicit 8-wide vectors of fused
+      multiply-adds; missing partners r_i (i < 1) and the padding are zeros, which add
+      exactly nothing;
     - windows: for each N, the |R_N|^2 of the windows ending in the block, zero-padded to
-      B values and added up by a fixed pairwise (halving) tree, vectorised.
+      B values and added up by a fixed pairwise (halving) tree, in vectors (_window_tree).
     """
     C = ring.shape[1]
     K = lag_out.shape[0]
@@ -471,17 +614,7 @@ def superblock_sums(ring, t, s0, nb, msd_grid, lag_out, win_out,
     kv = acc.shape[0]
     for m in range(kv):
         acc[m] = 0.0
-    # collisions four at a time (all of a complete super-block), the rest one by one
-    nq = nb // 4
-    _lag_quads(RX, RY, RZ, acc, nq, kv)
-    for y in range(4 * nq, nb):
-        y0 = np.uint64(y)
-        ax = RX[y0]
-        ay = RY[y0]
-        az = RZ[y0]
-        for m in range(K):
-            p = y0 + np.uint64(m)
-            acc[m] += ax * RX[p] + ay * RY[p] + az * RZ[p]
+    _lag_blocks(RX, RY, RZ, acc, nb, kv)
     for m in range(K):
         lag_out[m] += acc[m]
     # windows of N collisions ending at jj = s0 .. s0+nb-1 with jj >= N (slot a = jj - s0 + hm):
@@ -489,25 +622,8 @@ def superblock_sums(ring, t, s0, nb, msd_grid, lag_out, win_out,
     for g in range(G):
         N = msd_grid[g]
         a0 = hm + (N - s0 if N > s0 else 0)
-        nw = end - a0 if end > a0 else 0
-        ua = np.uint64(a0)
-        ub = np.uint64(a0 - N)
-        for l in range(nw):
-            ul = np.uint64(l)
-            dx = PX[ua + ul] - PX[ub + ul]
-            dy = PY[ua + ul] - PY[ub + ul]
-            dz = PZ[ua + ul] - PZ[ub + ul]
-            tree[ul] = dx * dx + dy * dy + dz * dz
-        for l in range(nw, SUPERBLOCK):
-            tree[l] = 0.0
-        h = SUPERBLOCK // 2
-        while h >= 8:
-            for l in range(h):
-                ul = np.uint64(l)
-                tree[ul] += tree[ul + np.uint64(h)]
-            h //= 2
-        win_out[g] += (((tree[0] + tree[1]) + (tree[2] + tree[3]))
-                       + ((tree[4] + tree[5]) + (tree[6] + tree[7])))
+        if end > a0:
+            win_out[g] += _window_tree(PX, PY, PZ, a0, N, end - a0)
 
 
 @numba.njit(cache=True)
@@ -520,7 +636,7 @@ def reduce_pair_sums(selection, hoti, discard, ring, lag_sums, msd_grid, window_
     K = lag_sums.shape[1]
     G = msd_grid.shape[0]
     B = SUPERBLOCK
-    PX, PY, PZ, RX, RY, RZ, acc, tree = new_scratch(C, K, G)
+    PX, PY, PZ, RX, RY, RZ, acc = new_scratch(C, K)
     lag_tot = np.zeros(K)
     win_tot = np.zeros(G)
     lag_t = np.empty(K)
@@ -535,7 +651,7 @@ def reduce_pair_sums(selection, hoti, discard, ring, lag_sums, msd_grid, window_
         s0 = (c // B) * B
         if c > s0:
             superblock_sums(ring, t, s0, c - s0, msd_grid, lag_t, win_t,
-                            PX, PY, PZ, RX, RY, RZ, acc, tree)
+                            PX, PY, PZ, RX, RY, RZ, acc)
         for m in range(K):
             lag_tot[m] += lag_t[m]
         for g in range(G):
@@ -572,17 +688,15 @@ def fold_rows(tracer, time, position, v_pre, v_post, discard, hot, hoti, ring, o
     """Fold the rows of a checked chunk into the per-tracer state, in chunk order.
 
     Per tracer, its rows are taken in their (time) order and every sum gets the same
-    operations in the same order, whatever the chunking or the interleaving.  A run of
-    consecutive rows of one tracer keeps its counters and sums in registers.  Rows of random
+    operations in the same order, whatever the chunking or the interleaving.  Rows of random
     tracers miss the caches: the state of the rows ahead is prefetched.
     """
     n = tracer.shape[0]
     C = ring.shape[1]
     K = lag_sums.shape[1]
-    G = msd_grid.shape[0]
     B = SUPERBLOCK
     hm = C - B
-    PX, PY, PZ, RX, RY, RZ, acc, tree = new_scratch(C, K, G)
+    PX, PY, PZ, RX, RY, RZ, acc = new_scratch(C, K)
     GT = time_grid.shape[0]
     ph = np.zeros((HIST_COPIES, path_hist.shape[0]), np.int64)
     th = np.zeros((HIST_COPIES, time_hist.shape[0]), np.int64)
@@ -590,141 +704,116 @@ def fold_rows(tracer, time, position, v_pre, v_post, discard, hot, hoti, ring, o
     hist_t = np.empty(STATS_BLOCK)
     ring_flat = ring.reshape((ring.shape[0], C * 3))      # for the cache hints only
     hc = 0
-    for a0 in range(0, n, STATS_BLOCK):
-        a1 = min(n, a0 + STATS_BLOCK)
-        nh = 0
-        i = a0
-        while i < a1:
-            t = tracer[i]
-            ut = np.uint64(t)
-            sn = hoti[ut, H_SEEN]
-            lt = hot[ut, H_LAST]
-            s_path = hot[ut, H_SUMS + S_PATH]
-            s_tau = hot[ut, H_SUMS + S_FREE_TIME]
-            s_tau2 = hot[ut, H_SUMS + S_FREE_TIME2]
-            s_cos = hot[ut, H_SUMS + S_COS]
-            s_omega = hot[ut, H_SUMS + S_OMEGA]
-            s_v12 = hot[ut, H_SUMS + S_V1_OVER_V2]
-            s_v1 = hot[ut, H_SUMS + S_V1]
-            s_v2 = hot[ut, H_SUMS + S_V2]
-            s_v1sq = hot[ut, H_SUMS + S_V1SQ]
-            s_v2sq = hot[ut, H_SUMS + S_V2SQ]
-            s_path4 = hot[ut, H_SUMS + S_PATH4]
-            while True:
-                # cache hints for the rows ahead (no effect on results)
-                if i + PREFETCH_HOT < n:
-                    tp = tracer[i + PREFETCH_HOT]
-                    _prefetch(hot, tp, 0)
-                    _prefetch(hot, tp, 8)
-                if i + PREFETCH_RING < n:
-                    tp = tracer[i + PREFETCH_RING]
-                    jp = hoti[tp, H_SEEN] - discard
-                    up = (jp if jp > 0 else 0) & (B - 1)
-                    sp = hm + up
-                    _prefetch(ring_flat, tp, 3 * sp - 3)
-                    _prefetch(ring_flat, tp, 3 * sp + 2)
-                    if up == B - 1:
-                        # that row completes a super-block: all of the buffer is read
-                        for e in range(0, 3 * C, 8):
-                            _prefetch(ring_flat, tp, e)
-                        for e in range(0, K, 8):
-                            _prefetch(lag_sums, tp, e)
-                ui = np.uint64(i)
-                sn += 1
-                ti = time[ui]
-                j = sn - 1 - discard
-                if j >= 0:
-                    ax = v_pre[ui, 0]
-                    ay = v_pre[ui, 1]
-                    az = v_pre[ui, 2]
-                    bx = v_post[ui, 0]
-                    by = v_post[ui, 1]
-                    bz = v_post[ui, 2]
-                    v1sq = ax * ax + ay * ay + az * az
-                    v2sq = bx * bx + by * by + bz * bz
-                    v1 = np.sqrt(v1sq)
-                    v2 = np.sqrt(v2sq)
-                    w = 1.0 / (v1 * v2)                  # one division for three ratios
-                    cos12 = (ax * bx + ay * by + az * bz) * w
-                    s_cos += cos12
-                    s_omega += (v2sq * w) * cos12        # (v2 / v1) cos
-                    s_v12 += v1sq * w                    # v1 / v2
-                    s_v1 += v1
-                    s_v2 += v2
-                    s_v1sq += v1sq
-                    s_v2sq += v2sq
-                    px = position[ui, 0]
-                    py = position[ui, 1]
-                    pz = position[ui, 2]
-                    u = j & (B - 1)
-                    slot = hm + u
-                    us = np.uint64(slot)
-                    if j == 0:
-                        hot[ut, H_ORIGIN] = ti
-                        origin_pos[ut, 0] = px
-                        origin_pos[ut, 1] = py
-                        origin_pos[ut, 2] = pz
-                    else:
-                        qx = ring[ut, us - np.uint64(1), 0]
-                        qy = ring[ut, us - np.uint64(1), 1]
-                        qz = ring[ut, us - np.uint64(1), 2]
-                        rx = px - qx
-                        ry = py - qy
-                        rz = pz - qz
-                        r2 = rx * rx + ry * ry + rz * rz
-                        rr = np.sqrt(r2)
-                        tau = ti - lt
-                        s_path += rr
-                        s_path4 += r2 * r2
-                        s_tau += tau
-                        s_tau2 += tau * tau
-                        hist_r[nh] = rr
-                        hist_t[nh] = tau
-                        nh += 1
-                        if GT > 0:
-                            g = hoti[ut, H_NEXT]
-                            t0 = hot[ut, H_ORIGIN]
-                            rel = ti - t0
-                            while g < GT and time_grid[g] <= rel:
-                                f = (time_grid[g] - (lt - t0)) / tau
-                                ex = qx + f * rx - origin_pos[ut, 0]
-                                ey = qy + f * ry - origin_pos[ut, 1]
-                                ez = qz + f * rz - origin_pos[ut, 2]
-                                time_r2[ut, g] = ex * ex + ey * ey + ez * ez
-                                time_n[ut, g] = j if time_grid[g] == rel else j - 1
-                                g += 1
-                            hoti[ut, H_NEXT] = g
-                    ring[ut, us, 0] = px
-                    ring[ut, us, 1] = py
-                    ring[ut, us, 2] = pz
-                    if u == B - 1:
-                        superblock_sums(ring, t, j - u, B, msd_grid, lag_sums[t],
-                                        window_sums[t], PX, PY, PZ, RX, RY, RZ, acc, tree)
-                        # the last hm positions become the history of the next super-block
-                        for s in range(hm):
-                            ring[t, s, 0] = ring[t, s + B, 0]
-                            ring[t, s, 1] = ring[t, s + B, 1]
-                            ring[t, s, 2] = ring[t, s + B, 2]
-                lt = ti
-                i += 1
-                if i >= a1 or tracer[i] != t:
-                    break
-            hoti[ut, H_SEEN] = sn
-            hot[ut, H_LAST] = lt
-            hot[ut, H_SUMS + S_PATH] = s_path
-            hot[ut, H_SUMS + S_FREE_TIME] = s_tau
-            hot[ut, H_SUMS + S_FREE_TIME2] = s_tau2
-            hot[ut, H_SUMS + S_COS] = s_cos
-            hot[ut, H_SUMS + S_OMEGA] = s_omega
-            hot[ut, H_SUMS + S_V1_OVER_V2] = s_v12
-            hot[ut, H_SUMS + S_V1] = s_v1
-            hot[ut, H_SUMS + S_V2] = s_v2
-            hot[ut, H_SUMS + S_V1SQ] = s_v1sq
-            hot[ut, H_SUMS + S_V2SQ] = s_v2sq
-            hot[ut, H_SUMS + S_PATH4] = s_path4
-        # the histograms of the block's free paths and free times (counts: order-free)
-        _histogram_add(hist_t, nh, time_edges, time_layout, time_tbin, time_tsplit, th, hc)
-        hc = _histogram_add(hist_r, nh, path_edges, path_layout, path_tbin, path_tsplit, ph, hc)
+    nh = 0
+    for i in range(n):
+        # cache hints for the rows ahead (no effect on results)
+        if i + PREFETCH_HOT < n:
+            tp = tracer[i + PREFETCH_HOT]
+            _prefetch(hot, tp, 0)
+            _prefetch(hot, tp, 8)
+        if i + PREFETCH_RING < n:
+            tp = tracer[i + PREFETCH_RING]
+            jp = hoti[tp, H_SEEN] - discard
+            up = (jp if jp > 0 else 0) & (B - 1)
+            sp = hm + up
+            _prefetch(ring_flat, tp, 3 * sp - 3)
+            _prefetch(ring_flat, tp, 3 * sp + 2)
+            if up == B - 1:
+                # that row completes a super-block: all of the buffer is read
+                for e in range(0, 3 * C, 8):
+                    _prefetch(ring_flat, tp, e)
+                for e in range(0, K, 8):
+                    _prefetch(lag_sums, tp, e)
+        ui = np.uint64(i)
+        t = tracer[ui]
+        ut = np.uint64(t)
+        sn = hoti[ut, H_SEEN] + 1
+        hoti[ut, H_SEEN] = sn
+        ti = time[ui]
+        lt = hot[ut, H_LAST]
+        hot[ut, H_LAST] = ti
+        j = sn - 1 - discard
+        if j < 0:
+            continue
+        ax = v_pre[ui, 0]
+        ay = v_pre[ui, 1]
+        az = v_pre[ui, 2]
+        bx = v_post[ui, 0]
+        by = v_post[ui, 1]
+        bz = v_post[ui, 2]
+        v1sq = ax * ax + ay * ay + az * az
+        v2sq = bx * bx + by * by + bz * bz
+        v1 = np.sqrt(v1sq)
+        v2 = np.sqrt(v2sq)
+        w = 1.0 / (v1 * v2)                  # one division for three ratios
+        cos12 = (ax * bx + ay * by + az * bz) * w
+        hot[ut, H_SUMS + S_COS] += cos12
+        hot[ut, H_SUMS + S_OMEGA] += (v2sq * w) * cos12        # (v2 / v1) cos
+        hot[ut, H_SUMS + S_V1_OVER_V2] += v1sq * w             # v1 / v2
+        hot[ut, H_SUMS + S_V1] += v1
+        hot[ut, H_SUMS + S_V2] += v2
+        hot[ut, H_SUMS + S_V1SQ] += v1sq
+        hot[ut, H_SUMS + S_V2SQ] += v2sq
+        px = position[ui, 0]
+        py = position[ui, 1]
+        pz = position[ui, 2]
+        u = j & (B - 1)
+        us = np.uint64(hm + u)
+        if j == 0:
+            hot[ut, H_ORIGIN] = ti
+            origin_pos[ut, 0] = px
+            origin_pos[ut, 1] = py
+            origin_pos[ut, 2] = pz
+        else:
+            qx = ring[ut, us - np.uint64(1), 0]
+            qy = ring[ut, us - np.uint64(1), 1]
+            qz = ring[ut, us - np.uint64(1), 2]
+            rx = px - qx
+            ry = py - qy
+            rz = pz - qz
+            r2 = rx * rx + ry * ry + rz * rz
+            rr = np.sqrt(r2)
+            tau = ti - lt
+            hot[ut, H_SUMS + S_PATH] += rr
+            hot[ut, H_SUMS + S_PATH4] += r2 * r2
+            hot[ut, H_SUMS + S_FREE_TIME] += tau
+            hot[ut, H_SUMS + S_FREE_TIME2] += tau * tau
+            hist_r[nh] = rr
+            hist_t[nh] = tau
+            nh += 1
+            if nh == STATS_BLOCK:
+                # the histograms of the block's free paths and free times (counts: order-free)
+                _histogram_add(hist_t, nh, time_edges, time_layout, time_tbin, time_tsplit,
+                               th, hc)
+                hc = _histogram_add(hist_r, nh, path_edges, path_layout, path_tbin,
+                                    path_tsplit, ph, hc)
+                nh = 0
+            if GT > 0:
+                g = hoti[ut, H_NEXT]
+                t0 = hot[ut, H_ORIGIN]
+                rel = ti - t0
+                while g < GT and time_grid[g] <= rel:
+                    f = (time_grid[g] - (lt - t0)) / tau
+                    ex = qx + f * rx - origin_pos[ut, 0]
+                    ey = qy + f * ry - origin_pos[ut, 1]
+                    ez = qz + f * rz - origin_pos[ut, 2]
+                    time_r2[ut, g] = ex * ex + ey * ey + ez * ez
+                    time_n[ut, g] = j if time_grid[g] == rel else j - 1
+                    g += 1
+                hoti[ut, H_NEXT] = g
+        ring[ut, us, 0] = px
+        ring[ut, us, 1] = py
+        ring[ut, us, 2] = pz
+        if u == B - 1:
+            superblock_sums(ring, t, j - u, B, msd_grid, lag_sums[t],
+                            window_sums[t], PX, PY, PZ, RX, RY, RZ, acc)
+            # the last hm positions become the history of the next super-block
+            for s in range(hm):
+                ring[t, s, 0] = ring[t, s + B, 0]
+                ring[t, s, 1] = ring[t, s + B, 1]
+                ring[t, s, 2] = ring[t, s + B, 2]
+    _histogram_add(hist_t, nh, time_edges, time_layout, time_tbin, time_tsplit, th, hc)
+    _histogram_add(hist_r, nh, path_edges, path_layout, path_tbin, path_tsplit, ph, hc)
     for c in range(HIST_COPIES):
         for b in range(path_hist.shape[0]):
             path_hist[b] += ph[c, b]
