@@ -186,12 +186,14 @@ def test_tracer_events_follow_the_contract_and_the_tracer_limit_setup():
     tracer = np.concatenate([r[0] for r in rows])
     time = np.concatenate([r[1] for r in rows])
     tphys = np.concatenate([r[2] for r in rows])
-    assert tracer.size == 3000 == res.accumulator.n_collisions
+    # selected by count: every tracer emits E + Q rows (E = 10 m0/m = 20 dropped by the
+    # accumulator, Q = 3000 // 50 counted), the run went on for the slowest
+    assert p.tracer_discard == res.scalars["tracer_discard"] == 20
+    assert tracer.size == 50 * (20 + 60) and res.accumulator.n_collisions == 3000
     assert tracer.min() >= 0 and tracer.max() < p.n_tracers == 50
-    # selected by count: every tracer exactly Q = 3000 // 50 rows, the run went on for the slowest
     assert res.scalars["collisions_per_tracer"] == 60
-    assert np.all(np.bincount(tracer, minlength=50) == 60)
-    assert res.scalars["tracer_collisions_run"] > 3000
+    assert np.all(np.bincount(tracer, minlength=50) == 80)
+    assert res.scalars["tracer_collisions_run"] > 4000
     assert np.all(np.diff(time) >= 0) and np.all(np.diff(tphys) >= 0)
     assert res.scalars["temperature_ratio"] == pytest.approx(
         float(theory.temperature_ratio(0.8, 0.7, 2.0, 0.5)), rel=0.1)
@@ -476,20 +478,36 @@ def test_counted_flights_satisfy_the_renewal_identities():
         (ev.tracer.copy(), ev.time.copy(), ev.v_post.copy())))
     who, tau, r = _flights(rows, N)
     s = res.scalars
+    E = p.tracer_discard  # rows emitted before the Q counted ones (dropped by the accumulator)
     assert res.accumulator.n_collisions == N * Q == s["collisions_per_tracer"] * N
-    assert np.all(np.bincount(who, minlength=N) == Q - 1)
+    assert np.all(np.bincount(who, minlength=N) == E + Q - 1)
     nu = s["tracer_collision_frequency"]
     temperature = float(np.mean(res.series["temperature"][res.series["production_start"]:]))
     mean_speed = math.sqrt(8.0 * temperature / math.pi)
     # SE: tracers as independent units (each has Q - 1 flights); nu from ~Poisson collision counts
     se_nu = 1.0 / math.sqrt(s["collisions"])
     for x, ref in ((tau, 1.0 / nu), (r, mean_speed / nu)):
-        per_tracer = np.bincount(who, x, N) / (Q - 1)
+        per_tracer = np.bincount(who, x, N) / (E + Q - 1)
         se = math.hypot(per_tracer.std() / math.sqrt(N) / per_tracer.mean(), se_nu)
         assert abs(x.mean() / ref - 1.0) < 3 * se, (x.mean() / ref, se)
     # the price of selecting by count: the slowest tracer's Poisson tail, ~ 4 sqrt(Q) / Q
     assert 0 < s["stopping_overhead"] < 8.0 / math.sqrt(Q)
 
+
+
+def test_counted_sequences_start_at_a_collision_so_pre_and_post_speeds_balance():
+    # Elastic equilibrium: pre- and post-collision velocities have the same distribution
+    # (time reversal), so <v1>/<v2> = 1 exactly.  Counting starts at a common time, in
+    # mid-flight; a tracer's first pre-collision velocity is then sampled at a random time
+    # (slower on average than at a collision) and the velocity remembers it for a few
+    # collisions: without dropping E collisions per tracer this gave 0.9917 +- 0.0005 at Q = 10.
+    N, Q = 1000, 10
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, particles=N, density=0.01, tracer_collisions=N * Q,
+                       transient=3.0, max_lag=2, msd_max_collisions=2)
+    ratios = [simulate(p, seed=s).accumulator.mean_velocity_ratio for s in (1, 2, 3, 4, 5, 6)]
+    se = np.std(ratios, ddof=1) / math.sqrt(len(ratios))
+    assert abs(np.mean(ratios) - 1.0) < 4 * se, (np.mean(ratios), se)
+    assert se < 0.004  # the test can see a 1/Q bias of a few per cent
 
 # ------------------------------------------------- slow: the tracer limit, fraction independence
 @pytest.mark.slow

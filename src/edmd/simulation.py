@@ -105,7 +105,8 @@ class EDMDParameters:
         equals a gas particle: then every particle is a tracer)
     tracer_collisions : requested tracer-gas collisions per replica; each tracer
         records exactly Q = tracer_collisions // n_tracers of them
-        (:attr:`collisions_per_tracer`), Q n_t in all (:attr:`counted_collisions`)
+        (:attr:`collisions_per_tracer`), Q n_t in all (:attr:`counted_collisions`),
+        after dropping its first E (:attr:`tracer_discard`)
     transient : collisions per particle run (and discarded) before counting
     sample_interval : collisions per particle between diagnostic samples
     cell_size : cell edge in sigma (None: :func:`default_cell_size`, ~1/4 particle per cell)
@@ -211,6 +212,18 @@ class EDMDParameters:
     def counted_collisions(self) -> int:
         """Q n_t, the counted tracer collisions of a replica."""
         return self.collisions_per_tracer * self.n_tracers
+
+    @property
+    def tracer_discard(self) -> int:
+        """E: collisions of every tracer dropped before its Q counted ones, 10 max(1, m0/m).
+
+        Counting starts at a common time, with every tracer in mid-flight: its first
+        pre-collision velocity is sampled at a random time, not at a collision, and the
+        velocity's memory carries that bias over the next few collisions (longer for a
+        heavy tracer).  Dropping E collisions makes every counted sequence start after a
+        collision, equilibrated by count as in DSMC (its tracer transient, same rule).
+        """
+        return int(math.ceil(10.0 * max(1.0, float(self.mass_ratio))))
 
     @property
     def gas_particles(self) -> int:
@@ -750,11 +763,17 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
     n_transient = len(series)
     g0, c0 = _counter_snapshot(sim)
     wall_prod0 = _time.perf_counter()
-    sim.start_counting(quota)
-    total = p.counted_collisions
+    # Each tracer emits E + Q rows and the accumulator drops its first E (p.tracer_discard):
+    # without it, <v1>/<v2> at alpha = 0.8 came out 1.0561, 1.0572, 1.0579 for Q = 100, 200,
+    # 400 (an O(1/Q) bias of the first collisions' velocities; DSMC 1.0584).
+    discard = p.tracer_discard
+    sim.start_counting(quota + discard)
+    total = (quota + discard) * p.n_tracers
 
-    acc = TracerAccumulator(p.n_tracers, max_lag=p.max_lag, msd_max_collisions=p.msd_max_collisions)
+    acc = TracerAccumulator(p.n_tracers, max_lag=p.max_lag, msd_max_collisions=p.msd_max_collisions,
+                            discard=discard)
     counted = [0]
+    reported = [0]
     writer = None
     log = None
     if trajectory is not None:
@@ -781,8 +800,10 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
             on_events(chunk, tphys)
         k = len(chunk)
         counted[0] += k
-        if progress is not None:
-            progress(k)
+        if progress is not None:  # in counted collisions: Q of every E + Q rows
+            done = counted[0] * quota // (quota + discard)
+            progress(done - reported[0])
+            reported[0] = done
 
     try:
         next_frame = None
@@ -871,8 +892,11 @@ def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
     md = out["md_time"]
     out["collisions_per_tracer"] = p.collisions_per_tracer
     out["tracer_collisions_run"] = run_tr
-    # extra collisions spent waiting for the slowest tracer (Poisson tail, ~ 4 sqrt(Q) / Q)
-    out["stopping_overhead"] = run_tr / p.counted_collisions - 1.0
+    # extra collisions spent waiting for the slowest tracer (Poisson tail, ~ 4 sqrt(Q) / Q),
+    # relative to the E + Q rows every tracer emits (E dropped, see tracer_discard)
+    out["tracer_discard"] = p.tracer_discard
+    out["stopping_overhead"] = run_tr / ((p.collisions_per_tracer + p.tracer_discard)
+                                         * p.n_tracers) - 1.0
     out["tracer_collision_frequency"] = run_tr / p.n_tracers / md if md > 0 else np.nan
     if not p.equal_tracer and d_gg > 0:
         # nu0/nu: counted tracer-gas collisions per tracer over gas-gas collisions per gas particle
