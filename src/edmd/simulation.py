@@ -226,6 +226,11 @@ class EDMDParameters:
         return int(math.ceil(10.0 * max(1.0, float(self.mass_ratio))))
 
     @property
+    def emitted_rows(self) -> int:
+        """(E + Q) n_t: the tracer-event rows of a replica, E per tracer dropped, Q counted."""
+        return (self.tracer_discard + self.collisions_per_tracer) * self.n_tracers
+
+    @property
     def gas_particles(self) -> int:
         return int(self.particles) if self.equal_tracer else int(self.particles) - self.n_tracers
 
@@ -768,7 +773,7 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
     # 400 (an O(1/Q) bias of the first collisions' velocities; DSMC 1.0584).
     discard = p.tracer_discard
     sim.start_counting(quota + discard)
-    total = (quota + discard) * p.n_tracers
+    total = p.emitted_rows
 
     acc = TracerAccumulator(p.n_tracers, max_lag=p.max_lag, msd_max_collisions=p.msd_max_collisions,
                             discard=discard)
@@ -895,8 +900,7 @@ def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
     # extra collisions spent waiting for the slowest tracer (Poisson tail, ~ 4 sqrt(Q) / Q),
     # relative to the E + Q rows every tracer emits (E dropped, see tracer_discard)
     out["tracer_discard"] = p.tracer_discard
-    out["stopping_overhead"] = run_tr / ((p.collisions_per_tracer + p.tracer_discard)
-                                         * p.n_tracers) - 1.0
+    out["stopping_overhead"] = run_tr / p.emitted_rows - 1.0
     out["tracer_collision_frequency"] = run_tr / p.n_tracers / md if md > 0 else np.nan
     if not p.equal_tracer and d_gg > 0:
         # nu0/nu: counted tracer-gas collisions per tracer over gas-gas collisions per gas particle

@@ -25,7 +25,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from .cli import UsageError
-from .point_options import add_point_arguments, add_run_arguments, check_point_and_run, parse_count
+from .point_options import add_point_arguments, add_run_arguments, check_point_and_run
 from .report import COMMON_ROWS, plus_minus
 
 HELP = "theory vs DSMC vs EDMD side by side: c_{k+1}/c_k, MSD, velocity ratios, z = (EDMD-DSMC)/SE"
@@ -111,16 +111,17 @@ def lag_of(args, alpha0) -> int:
     return k
 
 
-def check_dsmc(args, alpha0, max_lag) -> int:
-    """The DSMC budget (ValueError naming the option if it is too small for K)."""
-    from dsmc.replicas import point_parameters
+def check_dsmc(args, max_lag) -> int:
+    """The DSMC budget over all replicas, through ``hcs-tracer dsmc``'s own checks
+    (:func:`hcs_tracer.cmd_dsmc.build_parameters`, with its defaults for every simulation
+    option compare does not have): too small a budget for K is refused as there."""
+    from . import cmd_dsmc
 
-    total = parse_count(args.tracer_collisions)
-    try:
-        point_parameters(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
-                         tracer_collisions=total, replicas=args.replicas, max_lag=max_lag)
-    except ValueError as exc:
-        raise UsageError(str(exc).replace("tracer_collisions=", "--tracer-collisions=")) from None
+    dsmc_args = argparse.Namespace(**vars(args))
+    for name in cmd_dsmc.OPTIONS:
+        setattr(dsmc_args, name, None)
+    dsmc_args.max_lag = max_lag
+    _, total, _ = cmd_dsmc.build_parameters(dsmc_args)
     return total
 
 
@@ -264,7 +265,7 @@ def run(args) -> int:
         raise UsageError(f"--replicas must be >= 2 (standard errors are jackknife estimates "
                          f"over replicas); got {args.replicas}")
     max_lag = lag_of(args, alpha0)
-    dsmc_total = check_dsmc(args, alpha0, max_lag)
+    dsmc_total = check_dsmc(args, max_lag)
     edmd_params, edmd_total = (None, None) if args.no_edmd else build_edmd_parameters(args, max_lag)
     if args.plot:
         check_plot_path(args.plot)
