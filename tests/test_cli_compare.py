@@ -4,10 +4,11 @@ import contextlib
 import io
 import json
 import math
+import re
 
 import pytest
 
-from hcs_tracer.cli import main
+from hcs_tracer.cli import build_parser, main
 
 # Tiny runs (a few seconds each, one process): DSMC with 2 replicas, EDMD with
 # 500 spheres at n sigma^3 = 0.05 (L = 0.25 L_c), K = 8.
@@ -151,6 +152,8 @@ def test_omega_at_least_one_is_reported():
     (["--alpha", "0.8", "--mass-ratio", "-1"], "--mass-ratio"),
     (["--alpha", "0.8", "--max-lag", "3"], "--max-lag"),
     (["--alpha", "0.8", "--tracer-collisions", "abc"], "--tracer-collisions"),
+    # too small a DSMC budget for K: refused as by `hcs-tracer dsmc`
+    (["--alpha", "0.8", "--tracer-collisions", "100"], "--tracer-collisions"),
     (["--alpha", "0.8", "--edmd-tracer-collisions", "10"], "--edmd-tracer-collisions"),
     (["--alpha", "0.8", "--density", "-0.01"], "--density"),
     # a box beyond L_c: refused as by `hcs-tracer edmd`
@@ -166,3 +169,14 @@ def test_bad_input_exits_2_with_one_line(args, word):
     assert out == ""
     assert word in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_dsmc_budget_message_names_only_compare_options():
+    # the DSMC check suggests lowering --tracers, which `hcs-tracer dsmc` has and compare has not
+    status, out, err = _run(["--alpha", "0.8", "--tracer-collisions", "100", "--quiet"])
+    assert status == 2 and "too few" in err
+    assert "--tracers" not in err
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    parser_options = {o for act in sub.choices["compare"]._actions for o in act.option_strings}
+    named = set(re.findall(r"--[a-z0-9-]+", err))
+    assert named and named <= parser_options, named - parser_options

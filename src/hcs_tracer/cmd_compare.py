@@ -121,7 +121,11 @@ def check_dsmc(args, max_lag) -> int:
     for name in cmd_dsmc.OPTIONS:
         setattr(dsmc_args, name, None)
     dsmc_args.max_lag = max_lag
-    _, total, _ = cmd_dsmc.build_parameters(dsmc_args)
+    try:
+        _, total, _ = cmd_dsmc.build_parameters(dsmc_args)
+    except UsageError as exc:
+        # compare has no --tracers (DSMC's default tracer count is used): do not offer it
+        raise UsageError(str(exc).replace(" / --tracers", "")) from None
     return total
 
 
