@@ -42,9 +42,11 @@ Speed notes (measured): no array views, calls with array arguments or
 numba-inlined helpers inside the per-event loop (each costs NRT reference
 counting per event, ~20x the arithmetic); unsigned indices wherever a loop should
 vectorise (numba's wrap-around of negative indices otherwise turns contiguous
-loads into gathers, 4x slower in check_rows); histogram increments rotate over
-HIST_COPIES copies (consecutive events often hit the same bin, and the CPU
-mispredicts such store->load dependences); the per-tracer state of the row
+loads into gathers, 4x slower in check_rows); the histogram cells of a block of
+values come from an integer-only (vectorised) loop before the increments (3.5 ->
+2.2 ns per value); histogram increments rotate over HIST_COPIES copies
+(consecutive events often hit the same bin, and the CPU mispredicts such
+store->load dependences); the per-tracer state of the row
 PREFETCH rows ahead is prefetched (rows of random tracers miss the caches).
 The lag kernel keeps up to 64 lags in zmm registers and lets each loaded vector
 serve four rows (3 vector loads per 12 FMAs, before 13 per 12 multiply-adds): 22 ->
@@ -412,18 +414,27 @@ def bins_layout(edges):
 
 
 @numba.njit(inline="always")
-def _table_slot(x, e0, e1, elast, ne, shift, k0, table_bin, table_split):
-    """Histogram slot of x for the BINS_TABLE layout (edges[0], edges[1], edges[-1] and the
-    table's shift and offset hoisted by the caller).  Inlined into the loops that use it:
-    an out-of-line call per value costs ~20x more (array reference counting per call)."""
-    if x < e0:
-        return 0
-    if x >= elast:
-        return ne
+def _table_cells(values, nv, shift, k0, top, cells):
+    """cells[k] = the BINS_TABLE cell of values[k], clamped to 0..top (the table's last
+    cell), for k < nv: integer operations only, so that the loop vectorises.  A value
+    below edges[1] or at/above edges[-1] gets a clamped cell that _table_bin overrides."""
+    for k in range(np.uint64(0), np.uint64(nv)):
+        c = (_float_bits(values[k]) >> shift) - k0
+        cells[k] = min(max(c, np.int64(0)), top)
+
+
+@numba.njit(inline="always")
+def _table_bin(x, cell, e0, e1, elast, ne, table_bin, table_split):
+    """Histogram slot of x from its cell (_table_cells) for the BINS_TABLE layout (edges[0],
+    edges[1], edges[-1] hoisted by the caller).  Inlined into the loops that use it: an
+    out-of-line call per value costs ~20x more (array reference counting per call)."""
+    c = np.uint64(cell)
+    b = table_bin[c] + np.int64(x >= table_split[c])
     if x < e1:
-        return 1
-    cell = (_float_bits(x) >> shift) - k0
-    return table_bin[cell] + np.int64(x >= table_split[cell])
+        b = 1 if x >= e0 else 0
+    elif x >= elast:
+        b = ne
+    return b
 
 
 @numba.njit(cache=True)
@@ -435,8 +446,9 @@ def _bin_index(edges, layout, table_bin, table_split, x):
     ne = edges.shape[0]
     kind = layout[0]
     if kind == BINS_TABLE:
-        return _table_slot(x, edges[0], edges[1], edges[ne - 1], ne, np.int64(layout[3]),
-                           np.int64(layout[4]), table_bin, table_split)
+        c = (_float_bits(x) >> np.int64(layout[3])) - np.int64(layout[4])
+        c = min(max(c, np.int64(0)), np.int64(table_bin.shape[0] - 1))
+        return _table_bin(x, c, edges[0], edges[1], edges[ne - 1], ne, table_bin, table_split)
     if x < edges[0]:
         b = 0
     elif x >= edges[ne - 1]:
@@ -464,16 +476,17 @@ def _bin_index(edges, layout, table_bin, table_split, x):
 def bin_indices(edges, layout, table_bin, table_split, x):
     """The histogram slots of an array of values, by the lookup _histogram_add uses
     (tests compare it with numpy.searchsorted)."""
-    out = np.empty(x.shape[0], np.int64)
+    n = x.shape[0]
+    out = np.empty(n, np.int64)
     ne = edges.shape[0]
     if layout[0] == BINS_TABLE:
         e0, e1, elast = edges[0], edges[1], edges[ne - 1]
-        shift = np.int64(layout[3])
-        k0 = np.int64(layout[4])
-        for k in range(x.shape[0]):
-            out[k] = _table_slot(x[k], e0, e1, elast, ne, shift, k0, table_bin, table_split)
+        _table_cells(x, n, np.int64(layout[3]), np.int64(layout[4]),
+                     np.int64(table_bin.shape[0] - 1), out)
+        for k in range(n):
+            out[k] = _table_bin(x[k], out[k], e0, e1, elast, ne, table_bin, table_split)
     else:
-        for k in range(x.shape[0]):
+        for k in range(n):
             out[k] = _bin_index(edges, layout, table_bin, table_split, x[k])
     return out
 
@@ -660,17 +673,22 @@ def reduce_pair_sums(selection, hoti, discard, ring, lag_sums, msd_grid, window_
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _histogram_add(values, nv, edges, layout, table_bin, table_split, hist, hc):
+def _histogram_add(values, nv, edges, layout, table_bin, table_split, hist, hc, cells):
     """Add values[:nv] to the histogram copies hist[HIST_COPIES, nb + 2] (the lookup of
-    _bin_index, the table layout's in its own tight loop); returns the next copy to use."""
+    _bin_index); returns the next copy to use.  For the table layout the cells of all
+    values come first, in a vectorised loop (``cells``, >= nv int64, is its work space),
+    and the increments use unsigned indices into the flattened copies (no wrap-around
+    code per increment): 2.1-2.4 against 3.4-3.5 ns per value in L1."""
     ne = edges.shape[0]
+    nbin = np.uint64(hist.shape[1])
+    flat = hist.reshape(hist.shape[0] * hist.shape[1])
     if layout[0] == BINS_TABLE:
         e0, e1, elast = edges[0], edges[1], edges[ne - 1]
-        shift = np.int64(layout[3])
-        k0 = np.int64(layout[4])
-        for k in range(nv):
-            b = _table_slot(values[k], e0, e1, elast, ne, shift, k0, table_bin, table_split)
-            hist[hc, b] += 1
+        _table_cells(values, nv, np.int64(layout[3]), np.int64(layout[4]),
+                     np.int64(table_bin.shape[0] - 1), cells)
+        for k in range(np.uint64(0), np.uint64(nv)):
+            b = _table_bin(values[k], cells[k], e0, e1, elast, ne, table_bin, table_split)
+            flat[np.uint64(hc) * nbin + np.uint64(b)] += 1
             hc = (hc + 1) & (HIST_COPIES - 1)
     else:
         for k in range(nv):
@@ -702,6 +720,7 @@ def fold_rows(tracer, time, position, v_pre, v_post, discard, hot, hoti, ring, o
     th = np.zeros((HIST_COPIES, time_hist.shape[0]), np.int64)
     hist_r = np.empty(STATS_BLOCK)
     hist_t = np.empty(STATS_BLOCK)
+    hist_cells = np.empty(STATS_BLOCK, np.int64)
     ring_flat = ring.reshape((ring.shape[0], C * 3))      # for the cache hints only
     hc = 0
     nh = 0
@@ -784,9 +803,9 @@ def fold_rows(tracer, time, position, v_pre, v_post, discard, hot, hoti, ring, o
             if nh == STATS_BLOCK:
                 # the histograms of the block's free paths and free times (counts: order-free)
                 _histogram_add(hist_t, nh, time_edges, time_layout, time_tbin, time_tsplit,
-                               th, hc)
+                               th, hc, hist_cells)
                 hc = _histogram_add(hist_r, nh, path_edges, path_layout, path_tbin,
-                                    path_tsplit, ph, hc)
+                                    path_tsplit, ph, hc, hist_cells)
                 nh = 0
             if GT > 0:
                 g = hoti[ut, H_NEXT]
@@ -812,8 +831,10 @@ def fold_rows(tracer, time, position, v_pre, v_post, discard, hot, hoti, ring, o
                 ring[t, s, 0] = ring[t, s + B, 0]
                 ring[t, s, 1] = ring[t, s + B, 1]
                 ring[t, s, 2] = ring[t, s + B, 2]
-    _histogram_add(hist_t, nh, time_edges, time_layout, time_tbin, time_tsplit, th, hc)
-    _histogram_add(hist_r, nh, path_edges, path_layout, path_tbin, path_tsplit, ph, hc)
+    _histogram_add(hist_t, nh, time_edges, time_layout, time_tbin, time_tsplit, th, hc,
+                   hist_cells)
+    _histogram_add(hist_r, nh, path_edges, path_layout, path_tbin, path_tsplit, ph, hc,
+                   hist_cells)
     for c in range(HIST_COPIES):
         for b in range(path_hist.shape[0]):
             path_hist[b] += ph[c, b]
