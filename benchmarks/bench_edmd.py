@@ -22,6 +22,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from edmd import EDMDParameters, EDMDSimulation
 from edmd import _kernels as K
 
@@ -49,8 +51,21 @@ def measure(n, particles, alpha, collisions, cell_size=None, seed=1):
             "events_per_second": de / dt, "events_per_cpu_second": de / cpu,
             "ns_per_event_cpu": 1e9 * cpu / de, "events_per_collision": de / dc,
             "crossings_per_collision": (int(st.counters[K.C_CROSS]) - x0) / dc,
-            "state_bytes": int(sum(getattr(st, f).nbytes for f in vars(st)
-                                   if hasattr(getattr(st, f), "nbytes")))}
+            "state_bytes": _state_bytes(st)}
+
+
+def _state_bytes(st):
+    """Bytes of the state arrays, views of memory already counted (``TE`` in ``IE``) once."""
+    seen, total = [], 0
+    for f in vars(st):
+        a = getattr(st, f)
+        if not hasattr(a, "nbytes"):
+            continue
+        if any(np.shares_memory(a, b) for b in seen):
+            continue
+        seen.append(a)
+        total += a.nbytes
+    return int(total)
 
 
 def main(argv=None):

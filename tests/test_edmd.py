@@ -530,3 +530,172 @@ def test_results_do_not_depend_on_a_small_tracer_fraction():
     for k in keys:
         (va, sa), (vb, sb) = got[0.01][k], got[0.05][k]
         assert np.all(np.abs(va - vb) < 3 * np.hypot(sa, sb)), (k, va, vb, sa, sb)
+
+
+
+# ------------------------------------------- branch-free kernels: bit-exact equivalents
+def _crossing_reference(x, v, cell, w):
+    # the branchy exit time of the loop before (same operands, plain Python floats)
+    best, code = math.inf, -1
+    for a in range(3):
+        if v[a] > 0.0:
+            tau, face = ((int(cell[a]) + 1) * w - x[a]) / v[a], 2 * a + 1
+        elif v[a] < 0.0:
+            tau, face = (int(cell[a]) * w - x[a]) / v[a], 2 * a
+        else:
+            continue
+        if tau < 0.0:
+            tau = 0.0
+        if tau < best:
+            best, code = tau, face
+    return best, code
+
+
+def test_branch_free_exit_time_is_bit_identical_to_the_branchy_formula():
+    rng = np.random.default_rng(5)
+    n, m, w = 400, 7, 1.3
+    cells = rng.integers(0, m, size=(n, 3))
+    IE = np.zeros((n, K.N_IE), np.int32)
+    IE[:, K.E_CELL:K.E_CELL + 3] = cells
+    P = np.zeros((n, 8))
+    P[:, 0:3] = (cells + rng.random((n, 3))) * w
+    P[:, 4:7] = rng.normal(size=(n, 3))
+    P[:, 4:7][rng.random((n, 3)) < 0.2] = 0.0      # resting components: no exit on that axis
+    P[:20, 4:7] = 0.0                               # at rest: no exit at all
+    P[20:40, 0] = cells[20:40, 0] * w - 1e-13       # just past a face, moving out: exit now
+    P[20:40, 4] = -1.0
+    P[:, K.P_T] = 1.5                               # at the particles' own time: x exact
+    t = 1.5
+    for i in range(n):
+        ref = _crossing_reference([float(P[i, a]) for a in range(3)],
+                                  [float(P[i, 4 + a]) for a in range(3)], cells[i], w)
+        best, code = K._crossing(i, t, P, IE, w)
+        assert (best, code) == ref
+    assert K._crossing(0, t, P, IE, w) == (np.inf, -1)
+    assert all(K._crossing(i, t, P, IE, w)[0] == 0.0 for i in range(20, 40))
+
+
+def _pair_reference(xi, vi, ri, xj, vj, rj, shift):
+    # the branchy pair test of the loop before, same operations in the same order
+    d = [xj[a] + shift[a] - xi[a] for a in range(3)]
+    u = [vj[a] - vi[a] for a in range(3)]
+    b = d[0] * u[0] + d[1] * u[1] + d[2] * u[2]
+    if b < 0.0:
+        s = ri + rj
+        q = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] - s * s
+        u2s = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
+        disc = b * b - u2s * q
+        if disc > 0.0:
+            tau = q / (-b + math.sqrt(disc))
+            return 0.0 if tau < 0.0 else tau
+    return math.inf
+
+
+def test_branch_free_pair_test_finds_the_same_partner_and_time_bit_for_bit():
+    # 3 x 3 x 3 cells: every other particle is in one of the 27 neighbour cells, seen
+    # through the image the cell scan picks; the scan must give the reference's earliest
+    # partner and time exactly (pairs at contact and slightly overlapping included).
+    rng = np.random.default_rng(9)
+    n, m, w = 40, 3, 1.4
+    L = m * w
+    t = 0.2
+    x = np.zeros((n, 3))
+    x[0] = [0.3, 0.2, 0.1]
+    x[1] = x[0] + [1.0 + 1e-12, 0.0, 0.0]               # at contact
+    x[2] = x[0] + L / 2
+    x[3] = x[2] + [0.0, 0.999999, 0.0]                  # slightly overlapping
+    k = 4
+    while k < n:  # no other overlaps: tau = 0 ties would make the visiting order matter
+        y = rng.random(3) * L
+        d = x[:k] - y
+        d -= L * np.rint(d / L)
+        if np.all((d ** 2).sum(axis=1) > 1.0):
+            x[k] = y
+            k += 1
+    x %= L
+    v = rng.normal(size=(n, 3))
+    v[1] = v[0] - [0.5, 0.0, 0.0]                        # approaching
+    v[3] = v[2] - [0.0, 0.3, 0.0]
+    tloc = t - rng.random(n) * 0.05
+    P = np.zeros((n, 8))
+    P[:, 0:3] = x
+    P[:, K.P_T] = t                                      # cells from the positions at t ...
+    P[:, 4:7] = v
+    P[:, K.P_R] = 0.5
+    IE = np.zeros((n, K.N_IE), np.int32)
+    head = np.full(m ** 3, -1, np.int32)
+    nxt = np.full(n, -1, np.int32)
+    prv = np.full(n, -1, np.int32)
+    K.build_cells(P, w, m, IE, head, nxt, prv)
+    P[:, 0:3] = x - v * (t - tloc)[:, None]              # ... stored at the own times
+    P[:, K.P_T] = tloc
+    kind = np.zeros(n, np.int8)
+    cell = IE[:, K.E_CELL:K.E_CELL + 3].astype(int)
+    now = [[float(P[k, a]) + float(P[k, 4 + a]) * (t - float(P[k, K.P_T])) for a in range(3)]
+           for k in range(n)]
+    hits = 0
+    for i in range(n):
+        best, partner = math.inf, -1
+        for j in range(n):
+            if j == i:
+                continue
+            shift = []
+            for a in range(3):   # the offset o in (-1, 0, 1) that reaches j's cell, its image
+                o = next(o for o in (-1, 0, 1) if (cell[i, a] + o) % m == cell[j, a])
+                c = cell[i, a] + o
+                shift.append(-L if c < 0 else (L if c >= m else 0.0))
+            tau = _pair_reference(now[i], [float(q) for q in v[i]], 0.5, now[j],
+                                  [float(q) for q in v[j]], 0.5, shift)
+            if tau < best:
+                best, partner = tau, j
+        tau, p = K._scan(i, t, P, kind, IE, head, nxt, m, L, -1, 1, -1, 1, -1, 1, np.inf, -1)
+        assert p == partner and (tau == best or (p < 0 and math.isinf(tau)))
+        hits += p >= 0
+    assert hits > 10
+
+
+def test_queue_prefetch_walk_changes_nothing_but_its_cursor():
+    # cq_prefetch_walk is a hint: popping with a walk step before every pop gives the same
+    # particles in the same order and the same queue arrays as without it.
+    rng = np.random.default_rng(3)
+    n = 300
+    runs = []
+    for walk in (False, True):
+        TE, args, qs, build, top, update = _queue(n, True)
+        r = np.random.default_rng(4)
+        TE[:, 0] = r.exponential(1.0, n)
+        build(0.0)
+        P = np.zeros((n, 8))
+        IE = np.zeros((n, K.N_IE), np.int32)
+        IE[:, K.E_TYPE] = np.where(rng.random(n) < 0.3, K.COLLISION, K.CROSSING)
+        IE[:, K.E_PARTNER] = rng.integers(0, n, n)
+        count = np.zeros(n, np.int32)
+        QI, bhead = args[1], args[4]
+        order = []
+        for step in range(3000):
+            if walk:
+                K.cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs)
+                assert -1 <= qs[K.QS_PF] < n and qs[K.QS_PFB] > qs[K.QS_BCUR]
+            i = top(*args)
+            order.append(i)
+            TE[i, 0] += r.exponential(1.0)
+            update(i, *args)
+        runs.append((order, QI.copy(), qs[:K.QS_PF].copy(), args[2].copy(), args[3].copy()))
+    (o0, q0, s0, h0, k0), (o1, q1, s1, h1, k1) = runs
+    assert o0 == o1
+    np.testing.assert_array_equal(q0, q1)
+    np.testing.assert_array_equal(s0, s1)
+    np.testing.assert_array_equal(h0, h1)
+    np.testing.assert_array_equal(k0, k1)
+
+
+def test_event_times_share_the_cache_line_of_the_event_row():
+    p = EDMDParameters(alpha=0.9, alpha0=0.9, particles=200, density=0.01, tracer_collisions=1)
+    st = EDMDSimulation(p, seed=2).state
+    assert np.shares_memory(st.TE, st.IE) and st.TE.strides[0] == st.IE.strides[0] == 64
+    assert st.IE.ctypes.data % 64 == 0
+    # the times (bytes 0-15 of a row) do not overlap the integer columns the kernels use
+    used = [K.E_TYPE, K.E_PARTNER, K.E_PCOUNT, K.B_PARTNER, K.B_PCOUNT] + \
+        list(range(K.E_CELL, K.E_CELL + 4))
+    assert min(used) * 4 >= 8 * (max(K.T_EV, K.T_BEST) + 1) and max(used) < K.N_IE
+    assert np.array_equal(st.ev_time, st.TE[:, K.T_EV]) and np.all(st.ev_time >= 0.0)

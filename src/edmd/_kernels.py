@@ -27,8 +27,12 @@ Memory layout (what an event touches, in 64-byte cache lines)
 radius; a pair test reads one row of the partner (it read four lines of four
 arrays before).  ``IE`` (N, 16) int32, one row, read only by the particle's own
 events: its event (type, partner/face, partner count), the stored best collision
-(partner, count) and its cell (cx, cy, cz, linear index).  ``TE`` (N, 2):
-event and stored-best time.  What the events of *other* particles read stays in
+(partner, count) and its cell (cx, cy, cz, linear index).  ``TE``: event and
+stored-best time, a float64 (N, 8) view of the same rows (their first 16 bytes,
+columns ``T_EV``, ``T_BEST``; the integer columns start at 4), so a particle's
+own event data is one line, not two (4 % faster at N = 32000, both densities;
+the queue functions take any float array with the times in column 0, as the
+tests' (n, 2) arrays).  What the events of *other* particles read stays in
 compact arrays that mostly sit in L2: ``count``, the doubly linked cell lists
 (``head``, ``nxt``, ``prv``) and the queue links ``QI``.  At N = 32000 this is
 28 % faster per event than separate arrays (A/B in one process); a per-cell
@@ -52,7 +56,32 @@ t -> t_r + (t - t_r)/lambda) rebuilds the queue from the mapped times (O(N),
 every ~10 collisions per particle); so does a new prediction of all events.
 At N = 32000 it is 9 % faster than one 4-ary heap of all particles (same
 at N = 2000; ``CALENDAR_QUEUE = False`` selects the heap), flat for 8 to 128
-events per bucket.
+events per bucket.  Moving a new bucket's ~32 events into the heap chases
+``QI[j, Q_NEXT]`` through rows scattered in memory (one serial miss per
+event, 10 % of the run time at N = 32000): ``cq_prefetch_walk`` walks the
+next bucket's list one step per event beforehand, prefetching each event's
+queue links and event row (and, for a predicted collision, the partner's
+rows), so the chase finds them in cache (9-10 % faster at nσ³ = 0.01, 0-9 %
+at 0.05, plus 2-3.5 % for the partner rows; docs/edmd.md).
+
+Branches (an in-cache gas, N = 2000, runs only 1.2-1.4x faster than N = 32000:
+much of an event is instructions and mispredicted branches, not cache misses)
+-------------------------------------------------------------------------------
+The pair test of ``_scan`` computes the candidate time for every candidate and
+keeps it with selects (``b < 0`` is a coin flip), ``_crossing`` takes the face
+of each axis from the sign of v without a branch, and the crossing moves the
+cell index by a signed step instead of branching on the direction.  Same
+operands, same results bit for bit (tests compare with the branchy formulas).
+Gains, in-cache (N = 2000) and at N = 32000: pair test +6-9 % / 0.95-1.00
+(noisy), exit time +4.5 % / +3 %, crossing step +2 % / up to +7 %.  Not kept (no gain or slower,
+bit-identical all): a fixed 3 x 3 slab loop with the axis offsets as selects
+(-1 to -3 %), a branch-free 4-ary tournament in the heap sift-down (-3 %), one
+joint 27-cell walk for the two particles of a collision (same cell: 18 % less
+time per pair in isolation, but no gain in the loop; the general union of the
+two neighbourhoods 17 % more), two-stage prefetching of the slabs of the next
+events (-7 % at 0.05) or of the walked bucket's crossings (-9 to -11 %), of the
+cells of the scans after a collision (-2 %), 16 or 64 events per bucket (-1 to
+-3 %), the cell-list links side by side in one (N, 2) array (-5 %).
 
 Time is MD time.  Rescaling all velocities by lambda at time t maps every
 predicted time to t + (t_event - t)/lambda (no event is recomputed).  Physical
@@ -161,20 +190,23 @@ P_X = 0            # x, y, z: 0, 1, 2
 P_T = 3            # particle time tloc
 P_V = 4            # vx, vy, vz: 4, 5, 6
 P_R = 7            # radius
-# Columns of the integer row IE.
-E_TYPE = 0
-E_PARTNER = 1      # partner (collision) or face code axis*2 + (v > 0) (crossing)
-E_PCOUNT = 2       # partner's count at prediction
-B_PARTNER = 3      # stored best collision of the last full scan
-B_PCOUNT = 4
-E_CELL = 6         # cx, cy, cz, linear index: 6, 7, 8, 9
-N_IE = 16          # columns 10-15 unused (one 64-byte row)
+# Columns of the integer row IE (int32).  Its first 16 bytes (columns 0-3) hold the
+# particle's event and stored-best times: TE is a float64 (N, 8) view of the same rows
+# (columns T_EV, T_BEST), so the particle's own event data is one 64-byte line.
+E_TYPE = 4
+E_PARTNER = 5      # partner (collision) or face code axis*2 + (v > 0) (crossing)
+E_PCOUNT = 6       # partner's count at prediction
+B_PARTNER = 7      # stored best collision of the last full scan
+B_PCOUNT = 8
+E_CELL = 10        # cx, cy, cz, linear index: 10, 11, 12, 13
+N_IE = 16          # columns 0-3: TE (T_EV, T_BEST as float64); 9, 14, 15 unused
 # Columns of the queue links QI (N, 4) int32.
 Q_LOC = 0          # ring slot (0..nb-1), nb = overflow, Q_IN_HEAP, Q_NONE
 Q_NEXT = 1
 Q_PREV = 2
 Q_HPOS = 3         # place in the bucket heap
-# Columns of TE.
+# Columns of TE (float64 view of the IE rows, see above; the queue functions also take
+# any (N, >= 1) float array with the event times in column 0).
 T_EV = 0
 T_BEST = 1
 
@@ -185,7 +217,9 @@ QS_RLAST = 2       # bucket number at the last move of the overflow into the rin
 QS_NB = 3          # ring slots (a power of 2)
 QS_RING = 4        # events in the ring lists
 QS_OVER = 5        # events in the overflow list
-N_QS = 6
+QS_PF = 6          # prefetch walk of the next bucket's list: cursor (particle or -1) ...
+QS_PFB = 7         # ... and the bucket it walks
+N_QS = 8
 Q_IN_HEAP = -1
 Q_NONE = -2
 #: mean events per bucket and span of the ring in mean event horizons (tuned, docs/edmd.md)
@@ -426,6 +460,37 @@ def cq_top(TE, QI, sh_id, sh_key, bhead, qs, g):
     return sh_id[0]
 
 
+@_inline
+def cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs):
+    """One step of a walk along the list of bucket Bcur + 1, prefetching its queue links and times.
+
+    When that bucket becomes current, ``cq_top`` moves its events into the bucket
+    heap: a serial chase of ``QI[j, Q_NEXT]`` through rows scattered in memory, one
+    cache miss per event.  Walking the list one step per event beforehand (the
+    row of the cursor was prefetched one event earlier) takes the misses off the
+    critical path.  A hint only: a cursor whose particle has been moved to
+    another list just walks that one.
+    """
+    c = qs[QS_PF]
+    bc = qs[QS_BCUR]
+    if qs[QS_PFB] <= bc:
+        qs[QS_PFB] = bc + 1
+        c = bhead[(bc + 1) & (qs[QS_NB] - 1)]
+    elif c >= 0:
+        if IE[c, E_TYPE] == COLLISION:
+            # its rows came one step ago: fetch what the collision will need of the partner
+            pj = IE[c, E_PARTNER]
+            prefetch_row(P, pj)
+            prefetch_row(IE, pj)
+            prefetch_row(count, pj)
+            prefetch_row(QI, pj)
+        c = QI[c, Q_NEXT]
+    if c >= 0:
+        prefetch_row(QI, c)
+        prefetch_row(TE, c)
+    qs[QS_PF] = c
+
+
 @_kernel
 def cq_build(t, TE, QI, sh_id, sh_key, bhead, qs, g, counters):
     """(Re)build the queue from the event times TE[:, 0] >= t; bucket width from their spread."""
@@ -450,6 +515,8 @@ def cq_build(t, TE, QI, sh_id, sh_key, bhead, qs, g, counters):
     qs[QS_RLAST] = 0
     qs[QS_RING] = 0
     qs[QS_OVER] = 0
+    qs[QS_PF] = -1
+    qs[QS_PFB] = 0
     for i in range(n):
         cq_insert(i, TE, QI, sh_id, sh_key, bhead, qs, g)
     counters[C_Q_REBUILDS] += 1
@@ -664,18 +731,18 @@ def _scan(i, t, P, kind, IE, head, nxt, m, L, lo0, hi0, lo1, hi1, lo2, hi2, tmin
                         u1 = vj1 - vi1
                         u2 = vj2 - vi2
                         b = d0 * u0 + d1 * u1 + d2 * u2
-                        if b < 0.0:
-                            s = ri + P[j, P_R]
-                            q = d0 * d0 + d1 * d1 + d2 * d2 - s * s
-                            u2s = u0 * u0 + u1 * u1 + u2 * u2
-                            disc = b * b - u2s * q
-                            if disc > 0.0:
-                                tau = q / (-b + math.sqrt(disc))
-                                if tau < 0.0:
-                                    tau = 0.0  # round-off overlap while approaching: now
-                                if tau < tmin:
-                                    tmin = tau
-                                    pmin = j
+                        # without branches (b < 0 is a coin flip): the same operands,
+                        # the result taken only if approaching (b < 0) and hitting (disc > 0)
+                        s = ri + P[j, P_R]
+                        q = d0 * d0 + d1 * d1 + d2 * d2 - s * s
+                        u2s = u0 * u0 + u1 * u1 + u2 * u2
+                        disc = b * b - u2s * q
+                        hit = (b < 0.0) & (disc > 0.0)
+                        tau = q / (-b + math.sqrt(disc if disc > 0.0 else 0.0))
+                        tau = 0.0 if tau < 0.0 else tau  # round-off overlap while approaching: now
+                        better = hit & (tau < tmin)
+                        tmin = tau if better else tmin
+                        pmin = j if better else pmin
                     j = nxt[j]
     return tmin, pmin
 
@@ -686,23 +753,19 @@ def _crossing(i, t, P, IE, w):
     dti = t - P[i, P_T]
     best = np.inf
     code = -1
+    # branch-free (the signs of v are unpredictable): the same operands as
+    # ((cc + 1) w - x)/v for v > 0, (cc w - x)/v for v < 0, no exit for v = 0
     for a in range(3):
-        cc = IE[i, E_CELL + a]
+        cc = np.int64(IE[i, E_CELL + a])
         v = P[i, P_V + a]
         x = P[i, a] + v * dti
-        if v > 0.0:
-            tau = ((cc + 1) * w - x) / v
-            face = 2 * a + 1
-        elif v < 0.0:
-            tau = (cc * w - x) / v
-            face = 2 * a
-        else:
-            continue
-        if tau < 0.0:
-            tau = 0.0
-        if tau < best:
-            best = tau
-            code = face
+        up = np.int64(v > 0.0)
+        tau = ((cc + up) * w - x) / v
+        tau = np.inf if v == 0.0 else tau
+        tau = 0.0 if tau < 0.0 else tau
+        better = tau < best
+        best = tau if better else best
+        code = 2 * a + up if better else code
     return best, code
 
 
@@ -877,8 +940,7 @@ def _prefetch_next(P, IE, TE, sh_id, sh_key, qs):
     for q in range(1, last + 1):
         pj = sh_id[q]
         prefetch_row(P, pj)
-        prefetch_row(IE, pj)
-        prefetch_row(TE, pj)
+        prefetch_row(IE, pj)  # also TE[pj] (same line in the event loop)
 
 
 @_kernel
@@ -915,6 +977,8 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
             break
         t = TE[i, T_EV]
         _prefetch_next(P, IE, TE, sh_id, sh_key, qs)
+        if CALENDAR_QUEUE:
+            cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs)
         if not (t >= g[G_T]):
             counters[C_STATUS] = NONFINITE
             counters[C_STATUS_I] = i
@@ -938,31 +1002,31 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
             c = IE[i, E_CELL + 3]
             # the linear index (cx m + cy) m + cz moves by +-1, +-m or +-m^2 (periodic wrap)
             stride = 1 if a == 2 else (m if a == 1 else m * m)
-            if up:
-                ca += 1
-                c += stride
-                if ca == m:
-                    ca = 0
-                    c -= m * stride
-            else:
-                ca -= 1
-                c -= stride
-                if ca < 0:
-                    ca = m - 1
-                    c += m * stride
+            # no branch on the (unpredictable) direction: step -1 or +1, wrap (rare)
+            step = 2 * up - 1
+            ca += step
+            c += step * stride
+            wrap = 0
+            if ca == m:
+                ca = 0
+                c -= m * stride
+                wrap = 1
+            elif ca < 0:
+                ca = m - 1
+                c += m * stride
+                wrap = -1
             counters[C_CROSS] += 1
             dt = t - P[i, P_T]
             P[i, 0] += P[i, 4] * dt
             P[i, 1] += P[i, 5] * dt
             P[i, 2] += P[i, 6] * dt
             P[i, P_T] = t
-            if up:
-                if ca == 0:
+            if wrap != 0:
+                if wrap > 0:
                     P[i, a] -= L
-                    img[i, a] += 1
-            elif ca == m - 1:
-                P[i, a] += L
-                img[i, a] -= 1
+                else:
+                    P[i, a] += L
+                img[i, a] += wrap
             _cell_remove(i, IE[i, E_CELL + 3], head, nxt, prv)
             IE[i, E_CELL + a] = ca
             _cell_insert(i, c, IE, head, nxt, prv)

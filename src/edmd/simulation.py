@@ -299,7 +299,8 @@ class EDMDState:
     :attr:`vel`; the radius column is a copy of ``rad``); ``IE`` (N, 16) int32, one
     cache line, read by the particle's own events: pending event (type, partner or
     face, partner count), the stored best collision and the cell (cx, cy, cz,
-    linear index; view :attr:`cell`); ``TE`` (N, 2): event and stored-best times.  Compact per-particle arrays for what other particles' events read:
+    linear index; view :attr:`cell`); ``TE``: event and stored-best times, a float64
+    (N, 8) view of the IE rows (columns ``T_EV``, ``T_BEST`` = IE's first 16 bytes).  Compact per-particle arrays for what other particles' events read:
     ``count`` (collisions, invalidates events predicted with a partner), the doubly
     linked cell lists ``head`` (M^3) / ``nxt`` / ``prv``, and the queue links ``QI``
     (N, 4: place, next, previous, heap position).  Calendar
@@ -467,7 +468,10 @@ class EDMDSimulation:
         IE[:, K.E_TYPE] = K.NO_EVENT
         IE[:, K.E_PARTNER] = -1
         IE[:, K.B_PARTNER] = -1
-        TE = np.full((n, 2), np.inf)
+        # the event and stored-best times share IE's rows (its first 16 bytes): one line
+        TE = IE.view(np.float64)
+        TE[:, K.T_EV] = np.inf
+        TE[:, K.T_BEST] = np.inf
         nb_ring = K.cq_ring_slots(n)
         qs = np.zeros(K.N_QS, np.int64)
         qs[K.QS_NB] = nb_ring
