@@ -33,10 +33,13 @@ operations in the same order whatever the chunking or the interleaving of the
 tracers, and totals are reductions over tracers in index order: any chunking
 gives bit-identical results.  No kernel uses ``reassoc`` fast-math: every
 reduction's order is written out in LLVM IR (the lag sums in explicit 8-wide
-vectors of fused multiply-adds, ``_lag_blocks``; the window sums by a fixed
-halving tree, ``_window_tree``), no kernel uses ``contract``, and the results are
+vectors of fused multiply-adds, ``_lag_blocks``; the window sums of a full
+super-block in per-grid-point vectors of explicit fused multiply-adds, ``_window_full``,
+those of an unfinished or early one by a fixed halving tree, ``_window_tree``; which of
+the two depends on (s0, nb) only), no kernel uses ``contract``, and the results are
 the same bits whether LLVM targets AVX-512 or AVX2 (checked with
-``NUMBA_CPU_NAME=haswell``).
+``NUMBA_CPU_NAME=haswell`` together with ``NUMBA_CPU_FEATURES`` set to Haswell's features
+without avx512*: the CPU name alone keeps the host's features, hence zmm code).
 
 Speed notes (measured): no array views, calls with array arguments or
 numba-inlined helpers inside the per-event loop (each costs NRT reference
@@ -51,7 +54,10 @@ PREFETCH rows ahead is prefetched (rows of random tracers miss the caches).
 The lag kernel keeps up to 64 lags in zmm registers and lets each loaded vector
 serve four rows (3 vector loads per 12 FMAs, before 13 per 12 multiply-adds): 22 ->
 6.4 ns per event at K = 64 (unaligned 512-bit loads that straddle cache lines
-were its bound); the window tree in registers: 8 -> 4.4 ns at 12 grid points;
+were its bound); the window tree in registers: 8 -> 4.4 ns at 12 grid points, then
+(``_window_full``: each head vector loaded once for WINDOW_GROUP grid points, 6 vector
+operations per 8 windows, 64-byte aligned scratch) 4.1-4.6 -> 2.3-2.5 ns, superblock_sums
+12.9-13.5 -> 11.1-11.3 ns per event (K = 64, in L1, min of interleaved runs);
 the vectorised check: 6.1 -> 3.6-3.9 ns per row with the chunk in cache (from
 DRAM both stay at the memory bandwidth, ~7-9 ns per 88-byte row).  The
 512-bit hint (``min-legal-vector-width``) made no measurable difference here.
@@ -151,7 +157,7 @@ def _lag_codegen(rows_total):
 
         def broadcast(x):
             v = builder.insert_element(ir.Constant(vty, ir.Undefined), x, ir.Constant(i32, 0))
-            return builder.shuffle_vector(v, ir.Constant(vty, ir.Undefined),
+            return builder.shuffle_vector(v, ir.Constant(v.type, ir.Undefined),
                                           ir.Constant(ir.VectorType(i32, VECTOR), [0] * VECTOR))
 
         nblk = builder.sdiv(nlag, c64(VECTOR))
@@ -570,16 +576,146 @@ def _window_tree(typingctx, PX, PY, PZ, a0, N, nw):
     return types.float64(PX, PY, PZ, a0, N, nw), _window_codegen
 
 
+WINDOW_GROUP = 6  # grid points per pass of _window_full (accumulators in registers;
+                  # 3, 4, 6 and 12 measured the same within noise: FP-throughput bound)
+
+
+def _window_full_codegen(group):
+    """LLVM IR of _window_full, with up to `group` grid points per pass over the block."""
+
+    def codegen(context, builder, signature, args):
+        f64 = ir.DoubleType()
+        i64 = ir.IntType(64)
+        i32 = ir.IntType(32)
+        vty = ir.VectorType(f64, VECTOR)
+        ptrs = [context.make_array(signature.args[k])(context, builder, args[k]).data
+                for k in range(3)]
+        a0 = context.cast(builder, args[3], signature.args[3], types.int64)
+        gty, oty = signature.args[4], signature.args[5]
+        garr = context.make_array(gty)(context, builder, args[4])
+        oarr = context.make_array(oty)(context, builder, args[5])
+        G = builder.extract_value(garr.shape, 0)
+        fma = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(vty, [vty, vty, vty]), f"llvm.fma.v{VECTOR}f64")
+        fn = builder.function
+        _min_legal_vector_width(fn)
+        c64 = lambda v: ir.Constant(i64, v)  # noqa: E731
+
+        def item(arr, aty, i):
+            return cgutils.get_item_pointer2(context, builder, arr.data,
+                                             cgutils.unpack_tuple(builder, arr.shape),
+                                             cgutils.unpack_tuple(builder, arr.strides),
+                                             aty.layout, [i], wraparound=False,
+                                             boundscheck=False)
+
+        def vload(p, i):
+            ld = builder.load(builder.bitcast(builder.gep(p, [i]), vty.as_pointer()))
+            ld.align = 8
+            return ld
+
+        def lane_sum(v):                       # value l += value l + h, h = 4, 2, 1
+            h = VECTOR // 2
+            while h >= 1:
+                hi = builder.shuffle_vector(v, ir.Constant(v.type, ir.Undefined),
+                                            ir.Constant(ir.VectorType(i32, h),
+                                                        list(range(h, 2 * h))))
+                lo = builder.shuffle_vector(v, ir.Constant(v.type, ir.Undefined),
+                                            ir.Constant(ir.VectorType(i32, h), list(range(h))))
+                v = builder.fadd(lo, hi)
+                h //= 2
+            return builder.extract_element(v, ir.Constant(i32, 0))
+
+        pre = builder.block
+        head = fn.append_basic_block("win.group")
+        nxt = fn.append_basic_block("win.group.next")
+        done = fn.append_basic_block("win.done")
+        builder.cbranch(builder.icmp_signed(">", G, c64(0)), head, done)
+        builder.position_at_end(head)
+        g0 = builder.phi(i64)
+        g0.add_incoming(c64(0), pre)
+        left = builder.sub(G, g0)
+        ng = builder.select(builder.icmp_signed("<", left, c64(group)), left, c64(group))
+        switch = builder.switch(ng, nxt)
+        zero_v = ir.Constant(vty, [0.0] * VECTOR)
+        for n in range(1, group + 1):
+            blk = fn.append_basic_block(f"win.n{n}")
+            switch.add_case(ir.Constant(i64, n), blk)
+            builder.position_at_end(blk)
+            gi = [builder.add(g0, c64(i)) for i in range(n)]
+            lo = [builder.sub(a0, context.cast(builder, builder.load(item(garr, gty, g)), gty.dtype,
+                                                types.int64)) for g in gi]
+            acc = [zero_v] * n
+            for k in range(SUPERBLOCK // VECTOR):
+                off = c64(VECTOR * k)
+                h = [vload(p, builder.add(a0, off)) for p in ptrs]
+                for i in range(n):
+                    o = builder.add(lo[i], off)
+                    s = acc[i]
+                    for c in range(3):
+                        d = builder.fsub(h[c], vload(ptrs[c], o))
+                        s = builder.call(fma, [d, d, s])
+                    acc[i] = s
+            for i in range(n):
+                p = item(oarr, oty, gi[i])
+                builder.store(builder.fadd(builder.load(p), lane_sum(acc[i])), p)
+            builder.branch(nxt)
+        builder.position_at_end(nxt)
+        g_new = builder.add(g0, c64(group))
+        g0.add_incoming(g_new, nxt)
+        builder.cbranch(builder.icmp_signed("<", g_new, G), head, done)
+        builder.position_at_end(done)
+        return context.get_dummy_value()
+
+    return codegen
+
+
+@intrinsic
+def _window_full(typingctx, PX, PY, PZ, a0, grid, out):
+    """out[g] += sum over l < SUPERBLOCK of |P[a0 + l] - P[a0 - N + l]|^2, N = grid[g], for
+    every g (P = PX, PY, PZ; a0 >= max N): the windows of a full super-block, all starting at
+    slot a0.  Up to WINDOW_GROUP grid points per pass, so each head vector P[a0 + 8k] is
+    loaded once for all of them.  Fixed order, whatever the CPU and the grouping: per grid
+    point a vector accumulator, lane m = sum over k = 0..15 in order of
+    acc = fma(dz, dz, fma(dy, dy, fma(dx, dx, acc))), d = P[a0 + 8k + m] - P[a0 - N + 8k + m]
+    (explicit fused multiply-adds), then its lanes by a halving tree (l += l + h, h = 4, 2, 1)."""
+    for a in (PX, PY, PZ):
+        if not (isinstance(a, types.Array) and a.ndim == 1 and a.dtype == types.float64
+                and a.layout == "C"):
+            return None
+    if not (isinstance(grid, types.Array) and grid.ndim == 1
+            and isinstance(grid.dtype, types.Integer)):
+        return None
+    if not (isinstance(out, types.Array) and out.ndim == 1 and out.dtype == types.float64):
+        return None
+    return types.void(PX, PY, PZ, a0, grid, out), _window_full_codegen(WINDOW_GROUP)
+
+
+@numba.njit(cache=True)
+def _aligned_scratch(n, head):
+    """np.zeros(n) whose element `head` is 64-byte aligned (a C-contiguous slice of a
+    slightly longer array; numba's own arrays are only 32-byte aligned)."""
+    a = np.zeros(n + VECTOR)
+    o = ((64 - (a.ctypes.data + 8 * head) % 64) % 64) // 8
+    return a[o:o + n]
+
+
 @numba.njit(cache=True)
 def new_scratch(C, K):
     """Work arrays of superblock_sums: positions PX, PY, PZ (C, padded to 2 C - SUPERBLOCK for
     the window vectors), displacements RX, RY, RZ (SUPERBLOCK + Kv + 4) and lag partial sums
-    (Kv = K rounded up to VECTOR)."""
+    (Kv = K rounded up to VECTOR).
+
+    64-byte aligned (cache lines), the positions at slot hm = C - SUPERBLOCK (where the
+    head vectors of _window_full start), the others at 0: with numba's 32-byte alignment
+    every 8-wide load straddled two cache lines (the alignment alone, with the window tree
+    everywhere: superblock_sums 14.2 -> 13.7 ns per event in L1, K = 64)."""
     kv = (K + VECTOR - 1) // VECTOR * VECTOR
     n = SUPERBLOCK + kv + 4
     c = 2 * C - SUPERBLOCK
-    return (np.zeros(c), np.zeros(c), np.zeros(c), np.zeros(n), np.zeros(n), np.zeros(n),
-            np.empty(kv))
+    hm = C - SUPERBLOCK
+    return (_aligned_scratch(c, hm), _aligned_scratch(c, hm), _aligned_scratch(c, hm),
+            _aligned_scratch(n, 0), _aligned_scratch(n, 0), _aligned_scratch(n, 0),
+            _aligned_scratch(kv, 0))
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -595,8 +731,14 @@ def superblock_sums(ring, t, s0, nb, msd_grid, lag_out, win_out,
       r_y . r_{y+m} (displacements newest first), in explicit 8-wide vectors of fused
       multiply-adds; missing partners r_i (i < 1) and the padding are zeros, which add
       exactly nothing;
-    - windows: for each N, the |R_N|^2 of the windows ending in the block, zero-padded to
-      B values and added up by a fixed pairwise (halving) tree, in vectors (_window_tree).
+    - windows of a full block (nb == B) with s0 >= hm, so that every window starts at slot
+      hm (N <= hm): all grid points at once, per grid point a vector accumulator of fused
+      multiply-adds over the 16 vectors of 8 windows in order, then a fixed lane tree
+      (_window_full; the head vectors P[hm + 8k] are loaded once per WINDOW_GROUP grid
+      points: windows 4.1-4.6 -> 2.3-2.5 ns per event at 12 grid points, K = 64, in L1);
+    - windows otherwise (the unfinished block read with the totals, the first blocks): for
+      each N, the |R_N|^2 of the windows ending in the block, zero-padded to B values and
+      added up by a fixed pairwise (halving) tree, in vectors (_window_tree).
     """
     C = ring.shape[1]
     K = lag_out.shape[0]
@@ -630,8 +772,12 @@ def superblock_sums(ring, t, s0, nb, msd_grid, lag_out, win_out,
     _lag_blocks(RX, RY, RZ, acc, nb, kv)
     for m in range(K):
         lag_out[m] += acc[m]
-    # windows of N collisions ending at jj = s0 .. s0+nb-1 with jj >= N (slot a = jj - s0 + hm):
-    # the |R_N|^2 of the (at most B) windows, zero-padded to B, summed by a fixed halving tree
+    # windows of N collisions ending at jj = s0 .. s0+nb-1 with jj >= N (slot a = jj - s0 + hm)
+    if nb == SUPERBLOCK and s0 >= hm:
+        # the common case: a full block, every window starts at slot hm (N <= hm <= s0)
+        _window_full(PX, PY, PZ, hm, msd_grid, win_out)
+        return
+    # else the |R_N|^2 of the (at most B) windows, zero-padded to B, by a fixed halving tree
     for g in range(G):
         N = msd_grid[g]
         a0 = hm + (N - s0 if N > s0 else 0)
