@@ -128,32 +128,76 @@ def _min_legal_vector_width(fn):
             pass
 
 
+def _ir_setup(context, builder, signature, args, narrays):
+    """Common start of the vector kernels: (i64, i32, vty, data pointers of the first
+    `narrays` array arguments, the llvm.fma vector intrinsic); marks the function for
+    512-bit vectors."""
+    vty = ir.VectorType(ir.DoubleType(), VECTOR)
+    ptrs = [context.make_array(signature.args[k])(context, builder, args[k]).data
+            for k in range(narrays)]
+    fma = cgutils.get_or_insert_function(
+        builder.module, ir.FunctionType(vty, [vty, vty, vty]), f"llvm.fma.v{VECTOR}f64")
+    _min_legal_vector_width(builder.function)
+    return ir.IntType(64), ir.IntType(32), vty, ptrs, fma
+
+
+def _ir_vload(builder, vty, p, i):
+    """Load the vector p[i : i + len(vty)] (8-byte alignment assumed, so any i)."""
+    ld = builder.load(builder.bitcast(builder.gep(p, [i]), vty.as_pointer()))
+    ld.align = 8
+    return ld
+
+
+def _ir_groups(builder, total, group, name, emit):
+    """Emit ``for g0 in range(0, total, group): emit(g0, n)``, n = min(group, total - g0).
+
+    ``total`` is a run-time i64; each n = 1..group gets its own copy of the body (a switch),
+    so that emit can unroll over n and keep n vectors in registers.
+    """
+    i64 = ir.IntType(64)
+    fn = builder.function
+    pre = builder.block
+    head = fn.append_basic_block(f"{name}.group")
+    nxt = fn.append_basic_block(f"{name}.group.next")
+    done = fn.append_basic_block(f"{name}.done")
+    builder.cbranch(builder.icmp_signed(">", total, ir.Constant(i64, 0)), head, done)
+    builder.position_at_end(head)
+    g0 = builder.phi(i64)
+    g0.add_incoming(ir.Constant(i64, 0), pre)
+    left = builder.sub(total, g0)
+    n_here = builder.select(builder.icmp_signed("<", left, ir.Constant(i64, group)), left,
+                            ir.Constant(i64, group))
+    switch = builder.switch(n_here, nxt)
+    for n in range(1, group + 1):
+        blk = fn.append_basic_block(f"{name}.n{n}")
+        switch.add_case(ir.Constant(i64, n), blk)
+        builder.position_at_end(blk)
+        emit(g0, n)
+        builder.branch(nxt)
+    builder.position_at_end(nxt)
+    g_new = builder.add(g0, ir.Constant(i64, group))
+    g0.add_incoming(g_new, nxt)
+    builder.cbranch(builder.icmp_signed("<", g_new, total), head, done)
+    builder.position_at_end(done)
+
+
 def _lag_codegen(rows_total):
     """LLVM IR of the lag kernel (see _lag_blocks) for a super-block of `rows_total` rows."""
     assert rows_total % (VECTOR * LAG_ROWS) == 0
 
     def codegen(context, builder, signature, args):
         f64 = ir.DoubleType()
-        i64 = ir.IntType(64)
-        i32 = ir.IntType(32)
-        vty = ir.VectorType(f64, VECTOR)
-        ptrs = [context.make_array(signature.args[k])(context, builder, args[k]).data
-                for k in range(4)]
+        i64, i32, vty, ptrs, fma = _ir_setup(context, builder, signature, args, 4)
         nrows = context.cast(builder, args[4], signature.args[4], types.int64)
         nlag = context.cast(builder, args[5], signature.args[5], types.int64)
-        fma = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(vty, [vty, vty, vty]), f"llvm.fma.v{VECTOR}f64")
         fn = builder.function
-        _min_legal_vector_width(fn)
         c64 = lambda v: ir.Constant(i64, v)  # noqa: E731
 
         def vptr(p, i):
             return builder.bitcast(builder.gep(p, [i]), vty.as_pointer())
 
         def vload(p, i):
-            ld = builder.load(vptr(p, i))
-            ld.align = 8
-            return ld
+            return _ir_vload(builder, vty, p, i)
 
         def broadcast(x):
             v = builder.insert_element(ir.Constant(vty, ir.Undefined), x, ir.Constant(i32, 0))
@@ -161,26 +205,13 @@ def _lag_codegen(rows_total):
                                           ir.Constant(ir.VectorType(i32, VECTOR), [0] * VECTOR))
 
         nblk = builder.sdiv(nlag, c64(VECTOR))
-        pre = builder.block
-        seg_head = fn.append_basic_block("lag.segment")
-        seg_next = fn.append_basic_block("lag.segment.next")
-        done = fn.append_basic_block("lag.done")
-        builder.cbranch(builder.icmp_signed(">", nblk, c64(0)), seg_head, done)
-        builder.position_at_end(seg_head)
-        seg0 = builder.phi(i64)
-        seg0.add_incoming(c64(0), pre)
-        left = builder.sub(nblk, seg0)
-        nseg = builder.select(builder.icmp_signed("<", left, c64(LAG_SEGMENT)), left,
-                              c64(LAG_SEGMENT))
-        switch = builder.switch(nseg, seg_next)
         groups = rows_total // LAG_ROWS         # (row0, rows row0 + 8a): 8 per 32 rows
-        for k in range(1, LAG_SEGMENT + 1):
+
+        def segment(seg0, k):
             # a pass with k lag vectors in registers: acc[8 (seg0 + b) + lane], b < k
-            entry = fn.append_basic_block(f"lag.k{k}")
-            switch.add_case(ir.Constant(i64, k), entry)
+            entry = builder.block
             body = fn.append_basic_block(f"lag.k{k}.rows")
             tail = fn.append_basic_block(f"lag.k{k}.store")
-            builder.position_at_end(entry)
             lag0 = builder.mul(seg0, c64(VECTOR))
             init = [vload(ptrs[3], builder.add(lag0, c64(VECTOR * b))) for b in range(k)]
             builder.branch(body)
@@ -226,12 +257,8 @@ def _lag_codegen(rows_total):
             for b in range(k):
                 st = builder.store(acc[b], vptr(ptrs[3], builder.add(lag0, c64(VECTOR * b))))
                 st.align = 8
-            builder.branch(seg_next)
-        builder.position_at_end(seg_next)
-        seg_new = builder.add(seg0, c64(LAG_SEGMENT))
-        seg0.add_incoming(seg_new, seg_next)
-        builder.cbranch(builder.icmp_signed("<", seg_new, nblk), seg_head, done)
-        builder.position_at_end(done)
+
+        _ir_groups(builder, nblk, LAG_SEGMENT, "lag", segment)
         return context.get_dummy_value()
 
     return codegen
@@ -542,9 +569,7 @@ def _window_codegen(context, builder, signature, args):
     zero_v = ir.Constant(vty, [0.0] * VECTOR)
 
     def vload(p, i):
-        ld = builder.load(builder.bitcast(builder.gep(p, [i]), vty.as_pointer()))
-        ld.align = 8
-        return ld
+        return _ir_vload(builder, vty, p, i)
 
     tree = []
     for k in range(SUPERBLOCK // VECTOR):
@@ -584,21 +609,12 @@ def _window_full_codegen(group):
     """LLVM IR of _window_full, with up to `group` grid points per pass over the block."""
 
     def codegen(context, builder, signature, args):
-        f64 = ir.DoubleType()
-        i64 = ir.IntType(64)
-        i32 = ir.IntType(32)
-        vty = ir.VectorType(f64, VECTOR)
-        ptrs = [context.make_array(signature.args[k])(context, builder, args[k]).data
-                for k in range(3)]
+        i64, i32, vty, ptrs, fma = _ir_setup(context, builder, signature, args, 3)
         a0 = context.cast(builder, args[3], signature.args[3], types.int64)
         gty, oty = signature.args[4], signature.args[5]
         garr = context.make_array(gty)(context, builder, args[4])
         oarr = context.make_array(oty)(context, builder, args[5])
         G = builder.extract_value(garr.shape, 0)
-        fma = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(vty, [vty, vty, vty]), f"llvm.fma.v{VECTOR}f64")
-        fn = builder.function
-        _min_legal_vector_width(fn)
         c64 = lambda v: ir.Constant(i64, v)  # noqa: E731
 
         def item(arr, aty, i):
@@ -609,9 +625,7 @@ def _window_full_codegen(group):
                                              boundscheck=False)
 
         def vload(p, i):
-            ld = builder.load(builder.bitcast(builder.gep(p, [i]), vty.as_pointer()))
-            ld.align = 8
-            return ld
+            return _ir_vload(builder, vty, p, i)
 
         def lane_sum(v):                       # value l += value l + h, h = 4, 2, 1
             h = VECTOR // 2
@@ -625,22 +639,9 @@ def _window_full_codegen(group):
                 h //= 2
             return builder.extract_element(v, ir.Constant(i32, 0))
 
-        pre = builder.block
-        head = fn.append_basic_block("win.group")
-        nxt = fn.append_basic_block("win.group.next")
-        done = fn.append_basic_block("win.done")
-        builder.cbranch(builder.icmp_signed(">", G, c64(0)), head, done)
-        builder.position_at_end(head)
-        g0 = builder.phi(i64)
-        g0.add_incoming(c64(0), pre)
-        left = builder.sub(G, g0)
-        ng = builder.select(builder.icmp_signed("<", left, c64(group)), left, c64(group))
-        switch = builder.switch(ng, nxt)
         zero_v = ir.Constant(vty, [0.0] * VECTOR)
-        for n in range(1, group + 1):
-            blk = fn.append_basic_block(f"win.n{n}")
-            switch.add_case(ir.Constant(i64, n), blk)
-            builder.position_at_end(blk)
+
+        def grid_points(g0, n):
             gi = [builder.add(g0, c64(i)) for i in range(n)]
             lo = [builder.sub(a0, context.cast(builder, builder.load(item(garr, gty, g)), gty.dtype,
                                                 types.int64)) for g in gi]
@@ -658,12 +659,8 @@ def _window_full_codegen(group):
             for i in range(n):
                 p = item(oarr, oty, gi[i])
                 builder.store(builder.fadd(builder.load(p), lane_sum(acc[i])), p)
-            builder.branch(nxt)
-        builder.position_at_end(nxt)
-        g_new = builder.add(g0, c64(group))
-        g0.add_incoming(g_new, nxt)
-        builder.cbranch(builder.icmp_signed("<", g_new, G), head, done)
-        builder.position_at_end(done)
+
+        _ir_groups(builder, G, group, "win", grid_points)
         return context.get_dummy_value()
 
     return codegen
