@@ -128,6 +128,12 @@ def _min_legal_vector_width(fn):
             pass
 
 
+def _is_c_vector(a):
+    """Typing check of the vector kernels' array arguments: 1-d C-contiguous float64."""
+    return (isinstance(a, types.Array) and a.ndim == 1 and a.dtype == types.float64
+            and a.layout == "C")
+
+
 def _ir_setup(context, builder, signature, args, narrays):
     """Common start of the vector kernels: (i64, i32, vty, data pointers of the first
     `narrays` array arguments, the llvm.fma vector intrinsic); marks the function for
@@ -447,13 +453,18 @@ def bins_layout(edges):
 
 
 @numba.njit(inline="always")
+def _table_cell(x, shift, k0, top):
+    """The BINS_TABLE cell of x, clamped to 0..top (the table's last cell): integer
+    operations only.  A value below edges[1] or at/above edges[-1] gets a clamped cell
+    that _table_bin overrides."""
+    return min(max((_float_bits(x) >> shift) - k0, np.int64(0)), top)
+
+
+@numba.njit(inline="always")
 def _table_cells(values, nv, shift, k0, top, cells):
-    """cells[k] = the BINS_TABLE cell of values[k], clamped to 0..top (the table's last
-    cell), for k < nv: integer operations only, so that the loop vectorises.  A value
-    below edges[1] or at/above edges[-1] gets a clamped cell that _table_bin overrides."""
+    """cells[k] = _table_cell(values[k]) for k < nv, in a loop that vectorises."""
     for k in range(np.uint64(0), np.uint64(nv)):
-        c = (_float_bits(values[k]) >> shift) - k0
-        cells[k] = min(max(c, np.int64(0)), top)
+        cells[k] = _table_cell(values[k], shift, k0, top)
 
 
 @numba.njit(inline="always")
@@ -479,8 +490,8 @@ def _bin_index(edges, layout, table_bin, table_split, x):
     ne = edges.shape[0]
     kind = layout[0]
     if kind == BINS_TABLE:
-        c = (_float_bits(x) >> np.int64(layout[3])) - np.int64(layout[4])
-        c = min(max(c, np.int64(0)), np.int64(table_bin.shape[0] - 1))
+        c = _table_cell(x, np.int64(layout[3]), np.int64(layout[4]),
+                        np.int64(table_bin.shape[0] - 1))
         return _table_bin(x, c, edges[0], edges[1], edges[ne - 1], ne, table_bin, table_split)
     if x < edges[0]:
         b = 0
@@ -540,8 +551,7 @@ def _lag_blocks(typingctx, RX, RY, RZ, acc, nrows, nlag):
     (explicit fused multiply-adds, no reassociation; the zero rows y >= nrows add zeros).
     """
     for a in (RX, RY, RZ, acc):
-        if not (isinstance(a, types.Array) and a.ndim == 1 and a.dtype == types.float64
-                and a.layout == "C"):
+        if not _is_c_vector(a):
             return None
     return types.void(RX, RY, RZ, acc, nrows, nlag), _lag_codegen(SUPERBLOCK)
 HIST_COPIES = 8
@@ -595,8 +605,7 @@ def _window_tree(typingctx, PX, PY, PZ, a0, N, nw):
     up to a0 + SUPERBLOCK): the squares zero-padded to SUPERBLOCK values and added up by a
     fixed halving tree (value l += value l + h, h = 64, 32, ..., 1), in vectors."""
     for a in (PX, PY, PZ):
-        if not (isinstance(a, types.Array) and a.ndim == 1 and a.dtype == types.float64
-                and a.layout == "C"):
+        if not _is_c_vector(a):
             return None
     return types.float64(PX, PY, PZ, a0, N, nw), _window_codegen
 
@@ -676,8 +685,7 @@ def _window_full(typingctx, PX, PY, PZ, a0, grid, out):
     acc = fma(dz, dz, fma(dy, dy, fma(dx, dx, acc))), d = P[a0 + 8k + m] - P[a0 - N + 8k + m]
     (explicit fused multiply-adds), then its lanes by a halving tree (l += l + h, h = 4, 2, 1)."""
     for a in (PX, PY, PZ):
-        if not (isinstance(a, types.Array) and a.ndim == 1 and a.dtype == types.float64
-                and a.layout == "C"):
+        if not _is_c_vector(a):
             return None
     if not (isinstance(grid, types.Array) and grid.ndim == 1
             and isinstance(grid.dtype, types.Integer)):
