@@ -698,4 +698,14 @@ def test_event_times_share_the_cache_line_of_the_event_row():
     used = [K.E_TYPE, K.E_PARTNER, K.E_PCOUNT, K.B_PARTNER, K.B_PCOUNT] + \
         list(range(K.E_CELL, K.E_CELL + 4))
     assert min(used) * 4 >= 8 * (max(K.T_EV, K.T_BEST) + 1) and max(used) < K.N_IE
-    assert np.array_equal(st.ev_time, st.TE[:, K.T_EV]) and np.all(st.ev_time >= 0.0)
+    # after events have run, the time columns and the integer columns still hold what each
+    # means: the pending time is not before the clock, the type is a valid code, and the
+    # stored cell contains the particle (at its own time), as the positions say
+    sim = EDMDSimulation(p, seed=2)
+    sim.advance(collisions=2000)
+    st = sim.state
+    t = st.TE[:, K.T_EV]
+    assert np.all(np.isfinite(t)) and np.all(t >= st.g[K.G_T])
+    assert set(np.unique(st.IE[:, K.E_TYPE])) <= {K.COLLISION, K.CROSSING}
+    centre = (st.IE[:, K.E_CELL:K.E_CELL + 3] + 0.5) * st.w
+    assert np.all(np.abs(st.P[:, 0:3] - centre) <= 0.5 * st.w + 1e-9)
