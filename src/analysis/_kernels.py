@@ -554,6 +554,8 @@ def _lag_blocks(typingctx, RX, RY, RZ, acc, nrows, nlag):
         if not _is_c_vector(a):
             return None
     return types.void(RX, RY, RZ, acc, nrows, nlag), _lag_codegen(SUPERBLOCK)
+
+
 HIST_COPIES = 8
 PREFETCH_HOT = 24     # rows ahead whose tracer's hot record is prefetched
 PREFETCH_RING = 12    # rows ahead whose tracer's next buffer slot is prefetched
@@ -562,15 +564,10 @@ STATS_BLOCK = 256     # rows whose free paths and times are binned in one pass
 
 def _window_codegen(context, builder, signature, args):
     """LLVM IR of _window_tree."""
-    f64 = ir.DoubleType()
-    i64 = ir.IntType(64)
-    vty = ir.VectorType(f64, VECTOR)
+    i64, _, vty, ptrs, _ = _ir_setup(context, builder, signature, args, 3)
     ity = ir.VectorType(i64, VECTOR)
-    ptrs = [context.make_array(signature.args[k])(context, builder, args[k]).data
-            for k in range(3)]
     a0, N, nw = (context.cast(builder, args[k], signature.args[k], types.int64)
                  for k in range(3, 6))
-    _min_legal_vector_width(builder.function)
     lo = builder.sub(a0, N)
     nw_v = builder.insert_element(ir.Constant(ity, ir.Undefined), nw, ir.Constant(i64, 0))
     nw_v = builder.shuffle_vector(nw_v, ir.Constant(ity, ir.Undefined),

@@ -925,7 +925,7 @@ def _rescale(t, P, mass, kind, TE, t_last, g, counters):
 
 
 @_inline
-def _prefetch_next(P, IE, TE, sh_id, sh_key, qs):
+def _prefetch_next(P, IE, sh_id, qs):
     """Fetch the rows of the next few events' particles (the front of the bucket heap).
 
     A hint only (no effect on results): their cache misses overlap the present
@@ -976,7 +976,7 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                 g[G_T] = tlim
             break
         t = TE[i, T_EV]
-        _prefetch_next(P, IE, TE, sh_id, sh_key, qs)
+        _prefetch_next(P, IE, sh_id, qs)
         if CALENDAR_QUEUE:
             cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs)
         if not (t >= g[G_T]):
