@@ -20,7 +20,7 @@ REQUIRED_KEYS = ("method", "alpha", "alpha0", "mass_ratio", "size_ratio", "seed"
 
 def _json(capsys, argv):
     assert main(argv) == 0
-    return json.loads(capsys.readouterr().out)
+    return json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"not valid JSON: {c}"))
 
 
 def test_json_has_the_contract_keys(capsys):

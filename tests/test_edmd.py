@@ -199,6 +199,19 @@ def test_tracer_events_follow_the_contract_and_the_tracer_limit_setup():
         float(theory.temperature_ratio(0.8, 0.7, 2.0, 0.5)), rel=0.1)
 
 
+def test_tracer_transient_is_the_dsmc_rule_rounded_up():
+    # E = 10 max(1, m0/m) collisions per tracer (NOTES.md: a heavy tracer forgets its
+    # velocity in ~m0/m collisions); DSMC keeps it as a float, EDMD drops whole rows
+    import dsmc
+
+    for m0, e_dsmc, e_edmd in ((0.25, 10.0, 10), (1.0, 10.0, 10), (2.5, 25.0, 25),
+                               (1.234, 12.34, 13)):
+        p = EDMDParameters(alpha=0.9, alpha0=0.8, mass_ratio=m0)
+        assert p.tracer_discard == e_edmd
+        d = dsmc.DSMCParameters(alpha=0.9, alpha0=0.8, mass_ratio=m0)
+        assert d.tracer_equilibration_per_tracer == pytest.approx(e_dsmc, rel=1e-15)
+
+
 def test_equal_particles_are_all_tracers():
     p = EDMDParameters(alpha=0.8, alpha0=0.8, particles=600, density=0.02, tracer_fraction=0.01)
     assert p.equal_tracer and p.n_tracers == 600 and p.gas_particles == 600
@@ -397,7 +410,7 @@ def test_cli_json_keys_and_bad_input(capsys):
                "--tracer-collisions", "4000", "--replicas", "2", "--workers", "1",
                "--transient", "1", "--seed", "5", "--json", "--quiet"])
     assert rc == 0
-    out = json.loads(capsys.readouterr().out)
+    out = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"not valid JSON: {c}"))
     for key in ("method", "alpha", "alpha0", "mass_ratio", "size_ratio", "seed", "replicas",
                 "tracer_collisions", "c", "c_se", "ratios", "ratios_se", "msd_per_collision",
                 "msd_per_collision_se", "mean_free_path", "mean_square_free_path", "kappa",

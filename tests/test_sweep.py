@@ -37,7 +37,7 @@ def run_json(capsys, argv):
     code = main(argv)
     captured = capsys.readouterr()
     assert code == 0, captured.err
-    return json.loads(captured.out)
+    return json.loads(captured.out, parse_constant=lambda c: pytest.fail(f"not valid JSON: {c}"))
 
 
 @pytest.fixture

@@ -27,6 +27,7 @@ import numpy as np
 from . import _kernels as K
 from . import estimators as est
 from .events import CollisionEvents
+from .json_values import jsonable
 
 __all__ = ["TracerAccumulator", "log_collision_grid", "log_time_grid", "default_bins"]
 
@@ -66,6 +67,16 @@ def log_time_grid(t_min: float, t_max: float, per_decade: int = 10) -> np.ndarra
         raise ValueError(f"t_max must be a finite time > t_min={t_min}, got {t_max}")
     n = max(2, int(np.ceil(per_decade * np.log10(t_max / t_min))) + 1)
     return np.geomspace(t_min, t_max, n)
+
+
+def equilibration_collisions(mass_ratio: float) -> float:
+    """Default tracer transient, in collisions per tracer: 10 max(1, m0/m).
+
+    A heavy tracer's velocity decorrelates in ~m0/m collisions (and T0/T follows), so
+    its first collisions after a start still remember it; both simulators drop (DSMC) or
+    discard (EDMD, rounded up) this many before counting.
+    """
+    return float(10.0 * max(1.0, float(mass_ratio)))
 
 
 def default_bins() -> np.ndarray:
@@ -566,21 +577,3 @@ def _as_events(events) -> CollisionEvents:
         if not (np.issubdtype(dt, np.floating) or np.issubdtype(dt, np.integer)):
             raise ValueError(f"{name} must be a real numeric array, got dtype {dt}")
     return events.as_contiguous()
-
-
-def jsonable(obj):
-    """Plain-Python copy for json.dumps(allow_nan=False): arrays -> lists, NaN/inf -> None."""
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        return f if np.isfinite(f) else None
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj

@@ -14,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import estimators as est
-from .accumulator import TracerAccumulator, jsonable
+from .accumulator import TracerAccumulator
+from .json_values import jsonable
 
 __all__ = ["ReplicaEnsemble"]
 

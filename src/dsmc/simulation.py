@@ -42,7 +42,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from analysis import CollisionEvents, TracerAccumulator
+from analysis import CollisionEvents, TracerAccumulator, equilibration_collisions
 
 from . import _kernels as K
 
@@ -151,12 +151,6 @@ class DSMCParameters:
 
     def to_dict(self) -> dict:
         return asdict(self)
-
-
-def equilibration_collisions(mass_ratio: float) -> float:
-    """Default tracer transient in collisions per tracer: 10 max(1, m0/m) (a heavy
-    tracer's velocity decorrelates in ~m0/m collisions, T0/T follows)."""
-    return float(10.0 * max(1.0, mass_ratio))
 
 
 def _check_int(name, v, lo):

@@ -51,12 +51,13 @@ import getpass
 import json
 import sys
 from dataclasses import dataclass
-from importlib.metadata import PackageNotFoundError, version as _dist_version
 
 import h5py
 import numpy as np
 
 from analysis.events import CollisionEvents
+from analysis.json_values import attribute_text
+from hcs_tracer import __version__
 
 __all__ = [
     "H5MDWriter",
@@ -80,25 +81,6 @@ _LOG_FORMAT = "hcs-tracer-collision-log"
 _LOG_FIELDS = ("tracer", "time", "physical_time", "position", "v_pre", "v_post")
 
 
-def _package_version() -> str:
-    try:
-        return _dist_version("hcs-tracer")
-    except PackageNotFoundError:  # pragma: no cover - source tree without install
-        return "0+unknown"
-
-
-def _json_default(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
-
-
-def _dumps(obj) -> str:
-    return json.dumps(obj, default=_json_default, allow_nan=True, sort_keys=True)
-
-
 def _check_provenance(parameters: dict, seed: int, units: dict) -> int:
     if not isinstance(parameters, dict):
         raise ValueError(f"parameters must be a dict, got {type(parameters).__name__}")
@@ -106,8 +88,8 @@ def _check_provenance(parameters: dict, seed: int, units: dict) -> int:
         raise ValueError(f"units must be a dict, got {type(units).__name__}")
     if int(seed) != seed or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    _dumps(parameters)  # fail before any file is created if not JSON-serialisable
-    _dumps(units)
+    attribute_text(parameters)  # fail before any file is created if not JSON-serialisable
+    attribute_text(units)
     return int(seed)
 
 
@@ -117,14 +99,14 @@ _RESERVED = ("parameters", "seed", "units", "package_version", "created", "comma
 def _write_provenance(group: h5py.Group, parameters: dict, seed: int, units: dict) -> None:
     """Parameters, seed, units and version as attributes of ``group``."""
     a = group.attrs
-    a["parameters"] = _dumps(parameters)
+    a["parameters"] = attribute_text(parameters)
     # Scalars also as typed attributes, so h5dump / HDFView show them directly.
     for key, value in parameters.items():
         if isinstance(value, (bool, int, float, str, np.generic)) and key not in _RESERVED:
             a[key] = value
     a["seed"] = int(seed)
-    a["units"] = _dumps(units)
-    a["package_version"] = _package_version()
+    a["units"] = attribute_text(units)
+    a["package_version"] = __version__
     a["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     a["command"] = " ".join(sys.argv)
 
@@ -234,7 +216,7 @@ class H5MDWriter(_AppendingFile):
             f.create_group("h5md/author").attrs["name"] = _author_name()
             creator = f.create_group("h5md/creator")
             creator.attrs["name"] = "hcs-tracer"
-            creator.attrs["version"] = _package_version()
+            creator.attrs["version"] = __version__
 
             traj = f.create_group(_PARTICLES)
             box = traj.create_group("box")

@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from analysis import CollisionEvents, TracerAccumulator
+from analysis import CollisionEvents, TracerAccumulator, equilibration_collisions
 
 from . import _kernels as K
 
@@ -221,9 +221,10 @@ class EDMDParameters:
         pre-collision velocity is sampled at a random time, not at a collision, and the
         velocity's memory carries that bias over the next few collisions (longer for a
         heavy tracer).  Dropping E collisions makes every counted sequence start after a
-        collision, equilibrated by count as in DSMC (its tracer transient, same rule).
+        collision, equilibrated by count as in DSMC (its tracer transient, the same rule:
+        :func:`analysis.equilibration_collisions`).
         """
-        return int(math.ceil(10.0 * max(1.0, float(self.mass_ratio))))
+        return int(math.ceil(equilibration_collisions(self.mass_ratio)))
 
     @property
     def emitted_rows(self) -> int:

@@ -16,7 +16,6 @@ approximate closed form (Eq. Omegafinal), not an exact result.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import textwrap
@@ -245,22 +244,9 @@ def comparison_rows(theory_record: dict, dsmc: dict, edmd: dict | None) -> list[
     return rows
 
 
-def json_ready(obj):
-    """obj with numpy scalars/arrays as Python numbers/lists and NaN/inf as None (valid JSON)."""
-    import numpy as np
-
-    if isinstance(obj, dict):
-        return {k: json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple, np.ndarray)):
-        return [json_ready(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def run(args) -> int:
+    from analysis.json_values import json_text
+
     from .cmd_theory import INVALID_WORDS, point_record
     from .points import dsmc_point, edmd_point
 
@@ -313,7 +299,7 @@ def run(args) -> int:
     if args.json:
         for note in notes:
             print(f"hcs-tracer compare: warning: {note}", file=sys.stderr)
-        print(json.dumps(json_ready(out), allow_nan=False))
+        print(json_text(out))
         return 0
     print(format_comparison(out))
     if args.plot:

@@ -7,11 +7,11 @@ measured c_{k+1}/c_k next to the paper's values and Omega.
 
 from __future__ import annotations
 
-import json
 
 import numpy as np
 
 import theory
+from analysis.json_values import json_text
 from theory.table1 import TABLE1_COMPLETE_ROWS, TABLE1_OMEGA, TABLE1_PARAMETERS
 
 HELP = "theory for the 24 rows of the paper's Table I and a short DSMC check of one row (make demo)"
@@ -56,7 +56,7 @@ def run(args) -> int:
 
     records = table1_records(args.kappa)
     if args.json:
-        print(json.dumps(records, allow_nan=False))
+        print(json_text(records))
         return 0
     print("Theory for the 24 rows of Table I (Yuste, Gomez Gonzalez & Garzo), d = 3, chi = chi0 = 1.")
     print("Omega: Eq. (Omegafinal); paper: the Omega column of Table I; l_e/l0: first/second Sonine\n"

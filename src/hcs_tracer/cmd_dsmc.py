@@ -9,7 +9,6 @@ any ``--workers``.
 
 from __future__ import annotations
 
-import json
 import sys
 
 from .cli import UsageError
@@ -79,7 +78,7 @@ def build_parameters(args):
 def run(args) -> int:
     from hcs_tracer.points import dsmc_point
 
-    from .store import json_default
+    from analysis.json_values import json_text
 
     params, total, options = build_parameters(args)
     out = dsmc_point(params.alpha, params.alpha0, params.mass_ratio, params.size_ratio,
@@ -87,7 +86,7 @@ def run(args) -> int:
                      workers=args.workers, quiet=args.quiet, output=args.output,
                      command=" ".join(["hcs-tracer"] + sys.argv[1:]), **options)
     if args.json:
-        print(json.dumps(out, default=json_default))
+        print(json_text(out))
         return 0
     print(format_summary(out))
     return 0

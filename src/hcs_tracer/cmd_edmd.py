@@ -10,7 +10,6 @@ frequency, cooling rate, clustering).  Same ``--seed``: bit-identical results.
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import warnings
@@ -117,7 +116,7 @@ def run(args) -> int:
     from edmd import ClusteringWarning
 
     from .points import edmd_point
-    from .store import json_default
+    from analysis.json_values import json_text
 
     params, total = build_parameters(args)
     log_tracers = None if args.log_tracers is None else list(range(min(args.log_tracers,
@@ -131,7 +130,7 @@ def run(args) -> int:
                          frame_interval=args.frame_interval, frame_clock=args.frame_clock,
                          collision_log=args.collision_log, log_tracers=log_tracers)
     if args.json:
-        print(json.dumps(out, default=json_default))
+        print(json_text(out))
         return 0
     print(format_summary(out))
     return 0

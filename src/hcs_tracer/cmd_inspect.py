@@ -6,7 +6,6 @@ Human summary by default; ``--json`` prints everything the file says
 
 from __future__ import annotations
 
-import json
 import math
 import os
 
@@ -29,7 +28,9 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
-    from .store import json_default, read_run
+    from analysis.json_values import json_text
+
+    from .store import read_run
 
     if not os.path.exists(args.file):
         raise UsageError(f"FILE {args.file!r} does not exist")
@@ -38,7 +39,7 @@ def run(args) -> int:
     except OSError as exc:
         raise UsageError(f"FILE {args.file!r} is not a readable HDF5 file ({exc})") from None
     if args.json:
-        print(json.dumps(info, default=json_default))
+        print(json_text(info))
         return 0
     print(format_run(info, args.file))
     return 0

@@ -10,7 +10,6 @@ again and it recomputes nothing that finished: each point gives exactly what
 
 from __future__ import annotations
 
-import json
 import sys
 import warnings
 
@@ -49,7 +48,7 @@ def _client(address):
 
 
 def run(args) -> int:
-    from .store import json_default
+    from analysis.json_values import json_text
     from .sweep import load_config, run_sweep
 
     if args.workers is not None and args.workers < 1:
@@ -72,7 +71,7 @@ def run(args) -> int:
         if client is not None:
             client.close()
     if args.json:
-        print(json.dumps(out["summaries"], default=json_default))
+        print(json_text(out["summaries"]))
         return 0
     print(format_table(sweep, out))
     return 0

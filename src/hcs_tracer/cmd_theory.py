@@ -9,11 +9,11 @@ default; ``--json`` prints one JSON object per point, a JSON list for a grid.
 from __future__ import annotations
 
 import itertools
-import json
 
 import numpy as np
 
 import theory
+from analysis.json_values import json_text
 from theory._domain import check_positive, check_restitution
 
 from .cli import UsageError
@@ -160,7 +160,7 @@ def run(args) -> int:
     records = [point_record(*p, kappa=args.kappa, chi=args.chi, chi0=args.chi0, terms=args.terms)
                for p in points]
     if args.json:
-        print(json.dumps(records if is_grid else records[0], indent=None if is_grid else 2, allow_nan=False))
+        print(json_text(records if is_grid else records[0], indent=None if is_grid else 2))
         return 0
     if not is_grid:
         print(format_point(records[0]))

@@ -23,25 +23,13 @@ import sys
 import h5py
 import numpy as np
 
+from analysis.json_values import attribute_text
 from hcs_tracer import __version__
 
 FORMAT = "hcs-tracer-run"
 FORMAT_VERSION = 1
 
-__all__ = ["RunFile", "read_run", "json_default", "replica_store"]
-
-
-def json_default(obj):
-    """``json.dumps(default=...)`` for numpy scalars and arrays."""
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
-
-
-def _dumps(obj) -> str:
-    return json.dumps(obj, default=json_default, allow_nan=True)
+__all__ = ["RunFile", "read_run", "replica_store"]
 
 
 class RunFile:
@@ -59,15 +47,15 @@ class RunFile:
         a["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
         a["seed"] = int(seed)
         a["command"] = command if command is not None else " ".join(sys.argv)
-        a["parameters"] = _dumps(parameters)
-        a["units"] = _dumps(units)
+        a["parameters"] = attribute_text(parameters)
+        a["units"] = attribute_text(units)
         self._f.create_group("replicas")
         self._f.flush()
 
     def add_replica(self, index: int, *, seed: int, accumulator=None, scalars: dict | None = None):
         g = self._f["replicas"].create_group(f"{index:06d}")
         g.attrs["seed"] = int(seed)
-        g.attrs["scalars"] = _dumps(scalars or {})
+        g.attrs["scalars"] = attribute_text(scalars or {})
         if accumulator is not None:
             accumulator.save(g.create_group("analysis"))
         self._f.flush()
@@ -75,7 +63,7 @@ class RunFile:
 
     def set_summary(self, summary: dict):
         g = self._f.require_group("summary")
-        g.attrs["summary"] = _dumps(summary)
+        g.attrs["summary"] = attribute_text(summary)
         self._f.flush()
 
     @property

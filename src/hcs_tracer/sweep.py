@@ -38,11 +38,12 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from analysis.json_values import json_text, jsonable
 from hcs_tracer import __version__
 
 from .cli import UsageError, _Parser
 from .replicas import replica_seeds, run_tasks, run_tasks_dask
-from .store import FORMAT, RunFile, json_default
+from .store import FORMAT, RunFile
 
 __all__ = ["Sweep", "SweepPoint", "load_config", "run_sweep", "CSV_RATIOS"]
 
@@ -78,7 +79,7 @@ class SweepPoint:
         """What a record of this point must say to be reused (besides replica and its seed)."""
         return {"method": self.method, "package_version": __version__, "seed": self.seed,
                 "replicas": self.replicas, "tracer_collisions_requested": self.tracer_collisions,
-                "parameters": json.loads(json.dumps(self.params.to_dict(), default=json_default))}
+                "parameters": jsonable(self.params.to_dict())}
 
 
 @dataclass
@@ -324,7 +325,7 @@ def write_summaries(sweep: Sweep, summaries: dict) -> None:
     """summary.json and summary.csv of the complete points (grid order), each written atomically."""
     done = [p for p in sweep.points if p.name in summaries]
     sweep.store.mkdir(parents=True, exist_ok=True)
-    text = json.dumps([summaries[p.name] for p in done], default=json_default, indent=1)
+    text = json_text([summaries[p.name] for p in done], indent=1)
     _replace_text(sweep.store / "summary.json", text + "\n")
     rows = [csv_row(sweep, p, summaries[p.name]) for p in done]
     tmp = sweep.store / f".summary.csv.{os.getpid()}.tmp"
