@@ -278,6 +278,8 @@ def test_blocked_variant_runs_and_agrees():
     (dict(alpha=0.0), "alpha"), (dict(alpha=1.5), "alpha"), (dict(alpha0=-0.1), "alpha0"),
     (dict(mass_ratio=0.0), "mass_ratio"), (dict(size_ratio=-2.0), "size_ratio"),
     (dict(gas_particles=10), "gas_particles"), (dict(dt=-1.0), "dt"),
+    (dict(alpha=np.array([0.7, 0.8])), "alpha must be a single number"),
+    (dict(mass_ratio=float("nan")), "mass_ratio must not be NaN"),
 ])
 def test_bad_parameters_name_the_parameter(bad, name):
     kw = dict(alpha=0.8, alpha0=0.8)

@@ -167,6 +167,10 @@ def test_tracers_do_not_interact_with_each_other():
 def test_bad_parameters_name_the_parameter():
     with pytest.raises(ValueError, match="alpha"):
         EDMDParameters(alpha=1.5, alpha0=0.5)
+    with pytest.raises(ValueError, match="alpha must be a single number"):
+        EDMDParameters(alpha=np.array([0.8, 0.9]), alpha0=0.5)   # a sweep, not a point
+    with pytest.raises(ValueError, match=r"size_ratio \(sigma0/sigma\) must be a finite number > 0"):
+        EDMDParameters(alpha=0.9, alpha0=0.9, size_ratio=0.0)
     with pytest.raises(ValueError, match="density"):
         EDMDParameters(alpha=0.9, alpha0=0.9, density=-1.0)
     with pytest.raises(ValueError, match="packing fraction"):

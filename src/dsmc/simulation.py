@@ -42,6 +42,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+import theory
 from analysis import CollisionEvents, TracerAccumulator, equilibration_collisions
 
 from . import _kernels as K
@@ -114,15 +115,7 @@ class DSMCParameters:
     chunk_events: int | None = None
 
     def __post_init__(self):
-        for name in ("alpha", "alpha0"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float, np.floating, np.integer)) and 0.0 < float(v) <= 1.0):
-                raise ValueError(f"{name} (coefficient of normal restitution) must lie in (0, 1]; got {v!r}")
-        for name in ("mass_ratio", "size_ratio"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(float(v))
-                    and float(v) > 0.0):
-                raise ValueError(f"{name} must be a finite number > 0; got {v!r}")
+        theory.check_point(self.alpha, self.alpha0, self.mass_ratio, self.size_ratio)
         _check_int("gas_particles", self.gas_particles, 100)
         _check_int("tracers", self.tracers, 1)
         _check_int("max_lag", self.max_lag, 1)

@@ -144,7 +144,7 @@ class EDMDParameters:
     def __post_init__(self):
         import theory
 
-        theory.validate_parameters(self.alpha, self.alpha0, self.mass_ratio, self.size_ratio)
+        theory.check_point(self.alpha, self.alpha0, self.mass_ratio, self.size_ratio)
         _check_int("particles", self.particles, 2)
         if not (isinstance(self.density, (int, float)) and 0 < self.density):
             raise ValueError(f"density must be > 0 (gas number density n sigma^3), got {self.density!r}")

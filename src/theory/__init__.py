@@ -17,7 +17,7 @@ quantity that needs 1/(1 - Omega) is NaN; ``series_converges`` is the mask.
 0.494
 """
 
-from ._domain import validate_parameters
+from ._domain import check_point, validate_parameters
 from .hcs import (
     beta,
     collision_frequency,
@@ -75,6 +75,7 @@ from .table1 import TABLE1_COMPLETE_ROWS, TABLE1_OMEGA, TABLE1_PARAMETERS, TABLE
 
 __all__ = [
     "validate_parameters",
+    "check_point",
     # HCS (Sec. II)
     "beta", "temperature_ratio", "upsilon", "collision_frequency_ratio", "collision_frequency",
     "tracer_collision_frequency", "reduced_cooling_rate", "cooling_time", "tracer_cooling_time",

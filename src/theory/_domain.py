@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["validate_parameters"]
+__all__ = ["validate_parameters", "check_point"]
 
 
 def _first_bad(x: np.ndarray, bad: np.ndarray) -> float:
@@ -99,6 +99,25 @@ def validate_parameters(alpha, alpha0, mass_ratio, size_ratio, *, chi=1.0, chi0=
             "alpha, alpha0, mass_ratio, size_ratio, chi, chi0 have shapes that do not broadcast: "
             f"{a.shape}, {a0.shape}, {m.shape}, {s.shape}, {c.shape}, {c0.shape}"
         ) from exc
+
+
+def check_point(alpha, alpha0, mass_ratio, size_ratio):
+    """One parameter point of a simulation: four single numbers, checked as in
+    :func:`validate_parameters`; returns them as Python floats.
+
+    Raises
+    ------
+    ValueError
+        Naming the offending parameter: out of its range, or not a single number
+        (a simulation runs one point; an array would be a sweep).
+    """
+    values = {"alpha": alpha, "alpha0": alpha0, "mass_ratio": mass_ratio,
+              "size_ratio": size_ratio}
+    for name, v in values.items():
+        if isinstance(v, (bool, np.bool_)) or np.ndim(v) != 0:
+            raise ValueError(f"{name} must be a single number; got {v!r}")
+    checked = validate_parameters(alpha, alpha0, mass_ratio, size_ratio)[:4]
+    return tuple(float(x) for x in checked)
 
 
 def scalar_or_array(x):
