@@ -71,6 +71,8 @@ from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
+from .cache_hints import prefetch_for_write
+
 
 @intrinsic
 def _float_bits(typingctx, x):
@@ -79,34 +81,6 @@ def _float_bits(typingctx, x):
 
     def codegen(context, builder, signature, args):
         return builder.bitcast(args[0], ir.IntType(64))
-
-    return sig, codegen
-
-
-@intrinsic
-def _prefetch(typingctx, arr, i, j):
-    """Cache hint (with intent to write) for the element arr[i, j] of a 2-d array; no effect on
-    results.  Indices must be in range (no wrap-around)."""
-    if not (isinstance(arr, types.Array) and arr.ndim == 2):
-        return None
-    sig = types.void(arr, i, j)
-
-    def codegen(context, builder, signature, args):
-        aryty = signature.args[0]
-        ary = context.make_array(aryty)(context, builder, args[0])
-        idx = [context.cast(builder, args[1], signature.args[1], types.intp),
-               context.cast(builder, args[2], signature.args[2], types.intp)]
-        ptr = cgutils.get_item_pointer2(context, builder, ary.data,
-                                        cgutils.unpack_tuple(builder, ary.shape),
-                                        cgutils.unpack_tuple(builder, ary.strides),
-                                        aryty.layout, idx, wraparound=False, boundscheck=False)
-        i8p = ir.IntType(8).as_pointer()
-        i32 = ir.IntType(32)
-        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
-        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
-        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 1), ir.Constant(i32, 3),
-                          ir.Constant(i32, 1)])
-        return context.get_dummy_value()
 
     return sig, codegen
 
@@ -876,21 +850,21 @@ def fold_rows(tracer, time, position, v_pre, v_post, discard, hot, hoti, ring, o
         # cache hints for the rows ahead (no effect on results)
         if i + PREFETCH_HOT < n:
             tp = tracer[i + PREFETCH_HOT]
-            _prefetch(hot, tp, 0)
-            _prefetch(hot, tp, 8)
+            prefetch_for_write(hot, tp, 0)
+            prefetch_for_write(hot, tp, 8)
         if i + PREFETCH_RING < n:
             tp = tracer[i + PREFETCH_RING]
             jp = hoti[tp, H_SEEN] - discard
             up = (jp if jp > 0 else 0) & (B - 1)
             sp = hm + up
-            _prefetch(ring_flat, tp, 3 * sp - 3)
-            _prefetch(ring_flat, tp, 3 * sp + 2)
+            prefetch_for_write(ring_flat, tp, 3 * sp - 3)
+            prefetch_for_write(ring_flat, tp, 3 * sp + 2)
             if up == B - 1:
                 # that row completes a super-block: all of the buffer is read
                 for e in range(0, 3 * C, 8):
-                    _prefetch(ring_flat, tp, e)
+                    prefetch_for_write(ring_flat, tp, e)
                 for e in range(0, K, 8):
-                    _prefetch(lag_sums, tp, e)
+                    prefetch_for_write(lag_sums, tp, e)
         ui = np.uint64(i)
         t = tracer[ui]
         ut = np.uint64(t)

@@ -95,14 +95,8 @@ import math
 
 import numba as nb
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.core import cgutils
-from numba.extending import intrinsic
-from llvmlite import ir
-from numba import types
-from numba.core import cgutils
-from numba.extending import intrinsic
+
+from analysis.cache_hints import prefetch
 
 # The event loop allocates nothing: compiled without the reference-counting
 # runtime, so passing the state arrays down the call chain costs no atomic
@@ -113,32 +107,6 @@ _kernel = nb.njit(cache=True, _nrt=False, error_model="numpy")
 # Hot helpers inlined into the event loop at the Numba IR level: an out-of-line
 # call passes every array as an exploded struct (~10 words each) on the stack.
 _inline = nb.njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-
-
-@intrinsic
-def prefetch_row(typingctx, arr, i):
-    """Hint the CPU to fetch row i of a C array into the cache (llvm.prefetch; no effect on results)."""
-    sig = types.void(arr, i)
-
-    def codegen(context, builder, signature, args):
-        aryty, ity = signature.args
-        ary = context.make_array(aryty)(context, builder, args[0])
-        idx = context.cast(builder, args[1], ity, types.intp)
-        zero = context.get_constant(types.intp, 0)
-        inds = [idx] + [zero] * (aryty.ndim - 1)
-        ptr = cgutils.get_item_pointer2(context, builder, ary.data,
-                                        cgutils.unpack_tuple(builder, ary.shape),
-                                        cgutils.unpack_tuple(builder, ary.strides), aryty.layout,
-                                        inds, wraparound=False, boundscheck=False)
-        i8p = ir.IntType(8).as_pointer()
-        i32 = ir.IntType(32)
-        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
-        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0i8")
-        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3),
-                          ir.Constant(i32, 1)])
-        return context.get_dummy_value()
-
-    return sig, codegen
 
 
 COLLISION = 0
@@ -480,14 +448,14 @@ def cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs):
         if IE[c, E_TYPE] == COLLISION:
             # its rows came one step ago: fetch what the collision will need of the partner
             pj = IE[c, E_PARTNER]
-            prefetch_row(P, pj)
-            prefetch_row(IE, pj)
-            prefetch_row(count, pj)
-            prefetch_row(QI, pj)
+            prefetch(P, pj, 0)
+            prefetch(IE, pj, 0)
+            prefetch(count, pj, 0)
+            prefetch(QI, pj, 0)
         c = QI[c, Q_NEXT]
     if c >= 0:
-        prefetch_row(QI, c)
-        prefetch_row(TE, c)
+        prefetch(QI, c, 0)
+        prefetch(TE, c, 0)
     qs[QS_PF] = c
 
 
@@ -939,8 +907,8 @@ def _prefetch_next(P, IE, sh_id, qs):
     last = hn - 1 if hn - 1 < 4 else 4
     for q in range(1, last + 1):
         pj = sh_id[q]
-        prefetch_row(P, pj)
-        prefetch_row(IE, pj)  # also TE[pj] (same line in the event loop)
+        prefetch(P, pj, 0)
+        prefetch(IE, pj, 0)  # also TE[pj] (same line in the event loop)
 
 
 @_kernel
