@@ -13,8 +13,8 @@ free flights.  See :mod:`dsmc.simulation` for the model and the units.
 
 from .simulation import (UNITS, DSMCParameters, DSMCState, equilibration_collisions,
                          initial_state, simulate)
-from .replicas import ReplicaTask, default_max_lag, point_parameters, summarize
+from .replicas import ReplicaTask, default_max_lag, point_parameters, summarise
 
 __all__ = ["DSMCParameters", "DSMCState", "simulate", "initial_state", "UNITS",
-           "equilibration_collisions", "ReplicaTask", "point_parameters", "summarize",
+           "equilibration_collisions", "ReplicaTask", "point_parameters", "summarise",
            "default_max_lag"]

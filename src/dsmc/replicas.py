@@ -2,7 +2,7 @@
 
 :func:`point_parameters` chooses the analysis options from the point (K from
 the theory's Omega) and the tracer count from the budget, :class:`ReplicaTask`
-runs one replica (picklable, for a process pool), and :func:`summarize`
+runs one replica (picklable, for a process pool), and :func:`summarise`
 combines the replicas with jackknife error bars into the JSON-ready summary.
 Running the replicas in parallel processes, with progress and a run file, is
 the application's job: :func:`hcs_tracer.points.dsmc_point` (this package
@@ -20,7 +20,7 @@ from analysis import ReplicaEnsemble
 
 from .simulation import UNITS, DSMCParameters, simulate
 
-__all__ = ["point_parameters", "plan", "ReplicaTask", "counted_collisions", "summarize",
+__all__ = ["point_parameters", "plan", "ReplicaTask", "counted_collisions", "summarise",
            "default_max_lag"]
 
 # Largest number of tracers per replica chosen automatically.  10^5 fits in
@@ -89,7 +89,7 @@ def counted_collisions(params: DSMCParameters, tracer_collisions: int, replicas:
     return (per // params.tracers) * params.tracers * replicas
 
 
-def summarize(params: DSMCParameters, accs, scalars, *, seed, wall_seconds,
+def summarise(params: DSMCParameters, accs, scalars, *, seed, wall_seconds,
               tracer_collisions_requested, theory_record=None) -> dict:
     """The JSON object of ``hcs-tracer dsmc --json``.
 

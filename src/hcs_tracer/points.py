@@ -77,9 +77,9 @@ def read_replica(group, method: str):
 
 def dsmc_summary(params, results, seed, tracer_collisions, wall_seconds) -> dict:
     """The ``hcs-tracer dsmc --json`` object of a point from its replica results."""
-    from dsmc.replicas import summarize
+    from dsmc.replicas import summarise
 
-    return summarize(params, [r[0] for r in results], [r[1] for r in results], seed=seed,
+    return summarise(params, [r[0] for r in results], [r[1] for r in results], seed=seed,
                      wall_seconds=wall_seconds, tracer_collisions_requested=tracer_collisions,
                      theory_record=point_record(params.alpha, params.alpha0,
                                                 params.mass_ratio, params.size_ratio))
