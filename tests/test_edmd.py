@@ -173,8 +173,13 @@ def test_bad_parameters_name_the_parameter():
         EDMDParameters(alpha=0.9, alpha0=0.9, size_ratio=0.0)
     with pytest.raises(ValueError, match="density"):
         EDMDParameters(alpha=0.9, alpha0=0.9, density=-1.0)
-    with pytest.raises(ValueError, match="packing fraction"):
-        EDMDParameters(alpha=0.9, alpha0=0.9, density=0.9)
+    with pytest.raises(ValueError, match="packing fraction 0.471 > 0.3.*use a lower --density$"):
+        EDMDParameters(alpha=0.9, alpha0=0.9, density=0.9)   # pi/6 * 0.9
+    # 10 tracers of sigma0 = 20 among 100 particles, gas n = 0.01 (L^3 = 90 / n):
+    # phi = pi/6 (90 + 10 * 20^3) / 9000
+    with pytest.raises(ValueError, match="packing fraction 4.659 > 0.3.* smaller --tracer-fraction or "
+                                         "--size-ratio .the tracers fill 100 %"):
+        EDMDParameters(alpha=0.9, alpha0=0.9, size_ratio=20.0, tracer_fraction=0.1, particles=100)
     with pytest.raises(ValueError, match="cell_size"):
         EDMDParameters(alpha=0.9, alpha0=0.9, cell_size=0.5)
 

@@ -150,8 +150,13 @@ class EDMDParameters:
             raise ValueError(f"density must be > 0 (gas number density n sigma^3), got {self.density!r}")
         phi = self.packing_fraction
         if phi > 0.3:
+            n_t = 0 if self.equal_tracer else self.n_tracers
+            share = n_t * self.size_ratio ** 3 / ((self.particles - n_t) + n_t * self.size_ratio ** 3)
+            fix = ("a lower --density" if share < 0.5 else
+                   f"a smaller --tracer-fraction or --size-ratio (the tracers fill {100 * share:.0f} % "
+                   "of that volume), or a lower --density")
             raise ValueError(f"density={self.density} gives a packing fraction {phi:.3f} > 0.3: random "
-                             "sequential insertion cannot start such a dense gas; use a lower --density")
+                             f"sequential insertion cannot start such a dense gas; use {fix}")
         if not (0 < self.tracer_fraction <= 1):
             raise ValueError(f"tracer_fraction must be in (0, 1], got {self.tracer_fraction!r}")
         if not self.equal_tracer and self.n_tracers >= self.particles:
