@@ -486,6 +486,41 @@ def test_persistent_walk():
     assert abs(v - 1.0) < 5 * se
 
 
+def test_a_series_cut_short_by_max_lag_is_flagged_with_its_remainder():
+    """Persistent walk, c_k = mu^(k-1) exactly: what K = 12 leaves out is mu^K / (1 - mu)."""
+    mu, K = 0.9, 12
+    accs = _replicas(lambda rng: persistent_walk(rng, 100, 400, 0.7, mu), 10,
+                     n_tracers=100, max_lag=K, msd_max_collisions=16)
+    ens = ReplicaEnsemble(accs)
+    rem, rem_se = ens.estimate("series_remainder")
+    assert abs(rem - mu ** K / (1 - mu)) < 4 * rem_se, (rem, rem_se, mu ** K / (1 - mu))
+    msd, msd_se = ens.estimate("msd_per_collision")
+    assert abs(msd - (1 - mu ** K) / (1 - mu)) < 4 * msd_se      # the truncated sum, exactly
+    out = ens.to_dict()
+    assert out["msd_per_collision_converged"] is False
+    assert accs[0].series_converged is False and accs[0].to_dict()["series_converged"] is False
+    # a fast-decaying series: c_K is noise, nothing is left out
+    accs = _replicas(lambda rng: persistent_walk(rng, 100, 400, 0.7, 0.3), 10,
+                     n_tracers=100, max_lag=24, msd_max_collisions=16)
+    assert ReplicaEnsemble(accs).to_dict()["msd_per_collision_converged"] is True
+    assert accs[0].series_converged is True
+
+
+@pytest.mark.parametrize("tail, tail_se, remainder, msd, msd_se, converged", [
+    (0.22, 0.02, np.inf, 100.0, 1.4, False),      # terms that do not decay
+    (0.22, 0.02, 14.5, 100.0, 1.4, False),        # a remainder 10x the error bar
+    (0.0056, 0.0015, 0.0055, 1.95, 0.01, True),   # left out: less than the error bar
+    (0.0056, 0.0015, 0.0055, 1.95, 0.001, False),  # ... but more than a tight one
+    (0.004, 0.002, 0.5, 1.95, 0.01, True),        # a last term within noise
+    (1e-4, np.nan, 1e-4, 1.95, np.nan, True),     # one run, no error bar: 10x the tolerance
+    (0.03, np.nan, 0.03, 1.95, np.nan, False),
+])
+def test_series_convergence_rule(tail, tail_se, remainder, msd, msd_se, converged):
+    from analysis.estimators import series_converged
+
+    assert series_converged(tail, tail_se, remainder, msd, msd_se) is converged
+
+
 # --------------------------------------------------------------------------- errors
 def test_jackknife_se_equals_plain_se_for_equal_size_replicas():
     accs = _replicas(lambda rng: persistent_walk(rng, 20, 50, 1.0, 0.3), 7,

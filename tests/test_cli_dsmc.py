@@ -15,7 +15,8 @@ REQUIRED_KEYS = ("method", "alpha", "alpha0", "mass_ratio", "size_ratio", "seed"
                  "tracer_collisions", "c", "c_se", "ratios", "ratios_se", "msd_per_collision",
                  "msd_per_collision_se", "mean_free_path", "mean_square_free_path", "kappa",
                  "velocity_ratio", "mean_velocity_ratio", "mean_persistence_ratio",
-                 "temperature_ratio", "a2", "wall_seconds", "collisions_per_second", "theory")
+                 "temperature_ratio", "a2", "wall_seconds", "collisions_per_second", "theory",
+                 "series_tail", "series_remainder", "msd_per_collision_converged")
 
 
 def _json(capsys, argv):
@@ -49,6 +50,20 @@ def test_human_output(capsys):
     assert "c_{k+1}/c_k" in text and "T0/T" in text
 
 
+def test_summary_warns_when_the_series_is_cut_short():
+    from hcs_tracer.report import format_summary
+
+    out = {"ratios": [0.99], "ratios_se": [0.01], "msd_per_collision": 100.2,
+           "msd_per_collision_se": 1.4, "max_lag": 192, "series_tail": 0.2189,
+           "series_tail_se": 0.0213, "series_remainder": 14.47,
+           "msd_per_collision_converged": False}
+    text = format_summary(out, ["header"])
+    assert "has not decayed by k = K = 192: c_K = 0.2189 ± 0.0213" in text
+    assert "add about 14.5" in text and "--max-lag" in text
+    assert max(map(len, text.splitlines())) <= 100
+    assert "warning" not in format_summary(dict(out, msd_per_collision_converged=True), ["h"])
+
+
 @pytest.mark.parametrize("args, word", [
     (["--alpha", "0"], "--alpha"), (["--alpha", "1.5"], "--alpha"),
     (["--alpha", "0.8", "--alpha0", "2"], "--alpha0"),
@@ -57,6 +72,8 @@ def test_human_output(capsys):
     (["--alpha", "0.8", "--tracer-collisions", "500", "--max-lag", "50"], "--tracer-collisions"),
     (["--alpha", "0.8", "--tracer-collisions", "abc"], "--tracer-collisions"),
     (["--alpha", "0.8", "--replicas", "0"], "--replicas"),
+    (["--alpha", "0.8", "--gas-particles", "50"], "--gas-particles must be an integer >= 100"),
+    (["--alpha", "0.8", "--dt", "-1"], "--dt (time step"),
 ])
 def test_bad_input_exits_2_naming_the_parameter(args, word, capsys):
     assert main(["dsmc", *args, "--quiet"]) == 2

@@ -426,7 +426,17 @@ class TracerAccumulator:
                                      doc="<r^2>")
     kappa = property(lambda self: self.estimate("kappa"), doc="<r^2>/(2<r>^2)")
     msd_per_collision = property(lambda self: self.estimate("msd_per_collision"),
-                                 doc="sum_{k=1}^K c_k (Eq. ell2redSer)")
+                                 doc="sum_{k=1}^K c_k (Eq. ell2redSer); see series_converged")
+    series_tail = property(lambda self: self.estimate("series_tail"), doc="c_K, the last term")
+    series_remainder = property(lambda self: self.estimate("series_remainder"),
+                                doc="sum_{k>K} c_k left out of msd_per_collision (estimate)")
+
+    @property
+    def series_converged(self) -> bool:
+        """False if msd_per_collision misses a significant remainder (raise max_lag); quick
+        look without error bars (ReplicaEnsemble's ``msd_per_collision_converged`` has them)."""
+        return est.series_converged(self.series_tail, None, self.series_remainder,
+                                    self.msd_per_collision, None)
     msd_series = property(lambda self: self.estimate("msd_series"),
                           doc="finite-N MSD per collision from the c_k on msd_grid")
     mean_free_time = property(lambda self: self.estimate("mean_free_time"))
@@ -483,6 +493,8 @@ class TracerAccumulator:
             c=self.c, ratios=self.ratios,
             mean_free_path=self.mean_free_path, mean_square_free_path=self.mean_square_free_path,
             kappa=self.kappa, msd_per_collision=self.msd_per_collision,
+            series_tail=self.series_tail, series_remainder=self.series_remainder,
+            series_converged=self.series_converged,
             msd_grid=self.msd_grid, msd_window=self.estimate("msd_window"),
             msd_window_counts=T["window_counts"], msd_series=self.msd_series,
             mean_free_time=self.mean_free_time,

@@ -23,7 +23,7 @@ __all__ = ["ReplicaEnsemble"]
 _REPORTED = ("c", "ratios", "msd_per_collision", "mean_free_path", "mean_square_free_path",
              "kappa", "velocity_ratio", "mean_velocity_ratio", "mean_persistence_ratio",
              "mean_cos_theta", "perseverance", "dot_products", "msd_window", "msd_series",
-             "mean_free_time")
+             "mean_free_time", "series_tail", "series_remainder")
 
 
 class ReplicaEnsemble:
@@ -98,6 +98,9 @@ class ReplicaEnsemble:
             v, e = self.estimate(name)
             out[name] = v
             out[name + "_se"] = e
+        out["msd_per_collision_converged"] = est.series_converged(
+            out["series_tail"], out["series_tail_se"], out["series_remainder"],
+            out["msd_per_collision"], out["msd_per_collision_se"])
         if T["time_grid"].size:
             out["msd_time_grid"] = T["time_grid"]
             for name in ("msd_time", "collisions_time"):

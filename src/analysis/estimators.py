@@ -25,7 +25,12 @@ import numpy as np
 
 from . import _kernels as K
 
-__all__ = ["ESTIMATORS", "evaluate", "jackknife", "finite_msd_from_c"]
+__all__ = ["ESTIMATORS", "evaluate", "jackknife", "finite_msd_from_c", "series_converged",
+           "SERIES_TAIL_TOLERANCE"]
+
+# The truncated sum sum_{k<=K} c_k stands for the whole series only if what it leaves out
+# is negligible: below the sum's error bar, or below this fraction of the sum.
+SERIES_TAIL_TOLERANCE = 1e-3
 
 
 def _div(a, b):
@@ -65,6 +70,52 @@ def ratios(T):
 def msd_per_collision(T):
     """Large-N <R_N^2>/(N<r^2>) = sum_{k=1}^{K} c_k (Eq. ell2redSer)."""
     return float(np.sum(c(T)))
+
+
+def series_tail(T):
+    """c_K, the last term of the measured collisional series (k = K = max_lag)."""
+    return float(c(T)[-1])
+
+
+def series_remainder(T):
+    """sum_{k>K} c_k left out of msd_per_collision, continuing the last terms geometrically.
+
+    rho = (c_K / c_{K-m})^(1/m) over the last m = min(4, K-1) steps (Eq. rbrkok: c_k ~
+    Omega^(k-1)); the remainder is c_K rho / (1 - rho), inf if the terms do not decay
+    (rho >= 1), 0 where the last terms are not positive (a series already down in noise).
+    """
+    ck = c(T)
+    K = ck.size
+    if K < 2 or not (ck[-1] > 0.0):
+        return 0.0
+    m = min(4, K - 1)
+    if not (ck[-1 - m] > 0.0):
+        return 0.0
+    rho = (ck[-1] / ck[-1 - m]) ** (1.0 / m)
+    return float(np.inf) if rho >= 1.0 else float(ck[-1] * rho / (1.0 - rho))
+
+
+def series_converged(tail, tail_se, remainder, msd, msd_se) -> bool:
+    """Whether sum_{k<=K} c_k is the MSD per collision within its error, not a truncation.
+
+    False when the last term c_K is significantly positive (above 3 of its standard
+    errors; with no error bar, e.g. one run, above 10 SERIES_TAIL_TOLERANCE of the sum)
+    and the estimated remainder (:func:`series_remainder`, inf if the terms do not decay)
+    is larger than what would notice it: the sum's standard error, or
+    SERIES_TAIL_TOLERANCE of the sum.  Then the series has not decayed by k = K, the
+    sum is a lower bound, and K (max_lag) must grow.
+    """
+    def finite(x):
+        return x is not None and bool(np.isfinite(x))
+
+    if not (finite(tail) and finite(msd)) or remainder is None or remainder != remainder:
+        return False
+    if finite(tail_se):
+        significant = tail > 3.0 * tail_se
+    else:
+        significant = tail > 10.0 * SERIES_TAIL_TOLERANCE * abs(msd)
+    matters = remainder > max(msd_se if finite(msd_se) else 0.0, SERIES_TAIL_TOLERANCE * abs(msd))
+    return not (significant and matters)
 
 
 def finite_msd_from_c(ck, n):
@@ -172,7 +223,7 @@ def free_time_density(T):
 
 ESTIMATORS = {f.__name__: f for f in (
     dot_products, c, ratios, mean_free_path, mean_square_free_path, kappa, msd_per_collision,
-    msd_window, msd_series, mean_free_time, mean_square_free_time, mean_cos_theta,
+    series_tail, series_remainder, msd_window, msd_series, mean_free_time, mean_square_free_time, mean_cos_theta,
     mean_persistence_ratio, velocity_ratio, mean_velocity_ratio, perseverance,
     mean_square_speed_pre, mean_square_speed_post, msd_time, collisions_time,
     free_path_density, free_time_density,

@@ -71,6 +71,10 @@ def build_parameters(args):
         msg = str(exc)
         if "tracer_collisions" in msg:
             msg = msg.replace("tracer_collisions=", "--tracer-collisions=")
+        # a DSMCParameters message starts with the field's name: say the option instead
+        field = msg.split(" ", 1)[0].rstrip(":=")
+        if field in OPTIONS:
+            msg = "--" + field.replace("_", "-") + msg[len(field):]
         raise UsageError(msg) from None
     return params, total, options
 
