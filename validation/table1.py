@@ -91,6 +91,8 @@ def main(argv=None):
                "ratios": out["ratios"][:5], "ratios_se": out["ratios_se"][:5],
                "msd_per_collision": out["msd_per_collision"],
                "msd_per_collision_se": out["msd_per_collision_se"],
+               # false: sum_{k<=K} c_k is cut short by K (a lower bound), see docs/analysis.md
+               "msd_per_collision_converged": out["msd_per_collision_converged"],
                "temperature_ratio": out["temperature_ratio"], "a2": out["a2"],
                "tracer_collisions": out["tracer_collisions"], "replicas": out["replicas"],
                "tracers": out["parameters"]["tracers"], "max_lag": out["parameters"]["max_lag"],
