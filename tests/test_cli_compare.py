@@ -143,6 +143,10 @@ def test_omega_at_least_one_is_reported():
     assert "warning" in err and "Omega >= 1" in err
     rows = {r["quantity"]: r for r in obj["comparison"]}
     assert rows["msd_per_collision"]["theory"] is None
+    # ... and the measured series, cut at K = 8 while c_k ~ 0.99^(k-1), is flagged as such
+    assert obj["dsmc"]["msd_per_collision_converged"] is False
+    assert any("DSMC's collisional series has not decayed by k = K = 8" in w
+               for w in obj["warnings"])
 
 
 @pytest.mark.parametrize("args, word", [

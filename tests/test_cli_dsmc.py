@@ -59,7 +59,7 @@ def test_summary_warns_when_the_series_is_cut_short():
            "msd_per_collision_converged": False}
     text = format_summary(out, ["header"])
     assert "has not decayed by k = K = 192: c_K = 0.2189 ± 0.0213" in text
-    assert "add about 14.5" in text and "--max-lag" in text
+    assert "add about 14.5" in text and "--max-lag" in text     # not broken at its hyphens
     assert max(map(len, text.splitlines())) <= 100
     assert "warning" not in format_summary(dict(out, msd_per_collision_converged=True), ["h"])
 

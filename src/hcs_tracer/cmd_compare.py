@@ -396,7 +396,9 @@ def format_comparison(out: dict) -> str:
 
 
 def _wrapped(text, width=100):
-    return textwrap.wrap(text, width=width, initial_indent="  ", subsequent_indent="    ")
+    # no breaks at hyphens: an option such as --max-lag stays in one piece
+    return textwrap.wrap(text, width=width, initial_indent="  ", subsequent_indent="    ",
+                         break_on_hyphens=False)
 
 
 def plot_collisional_series(out: dict, path) -> None:

@@ -77,4 +77,5 @@ def series_warning(out: dict, who: str = "") -> str:
             f"than the error bar of the MSD per collision. That is the sum up to K only, a lower "
             f"bound: rerun with a larger --max-lag (if c_(k+1)/c_k stays near 1 or above, "
             f"Omega >= 1 and the MSD per collision is not finite).")
-    return "\n".join(textwrap.wrap(text, 100, initial_indent="  ", subsequent_indent="    "))
+    return "\n".join(textwrap.wrap(text, 100, initial_indent="  ", subsequent_indent="    ",
+                                   break_on_hyphens=False))
