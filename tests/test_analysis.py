@@ -506,19 +506,23 @@ def test_a_series_cut_short_by_max_lag_is_flagged_with_its_remainder():
     assert accs[0].series_converged is True
 
 
-@pytest.mark.parametrize("tail, tail_se, remainder, msd, msd_se, converged", [
-    (0.22, 0.02, np.inf, 100.0, 1.4, False),      # terms that do not decay
-    (0.22, 0.02, 14.5, 100.0, 1.4, False),        # a remainder 10x the error bar
-    (0.0056, 0.0015, 0.0055, 1.95, 0.01, True),   # left out: less than the error bar
-    (0.0056, 0.0015, 0.0055, 1.95, 0.001, False),  # ... but more than a tight one
-    (0.004, 0.002, 0.5, 1.95, 0.01, True),        # a last term within noise
-    (1e-4, np.nan, 1e-4, 1.95, np.nan, True),     # one run, no error bar: 10x the tolerance
-    (0.03, np.nan, 0.03, 1.95, np.nan, False),
+@pytest.mark.parametrize("tail, tail_se, remainder, msd, msd_se, replicas, converged", [
+    (0.22, 0.02, np.inf, 100.0, 1.4, 10, False),      # terms that do not decay
+    (0.22, 0.02, 14.5, 100.0, 1.4, 10, False),        # a remainder 10x the error bar
+    (0.0056, 0.0010, 0.0055, 1.95, 0.01, 10, True),   # left out: less than the error bar
+    (0.0056, 0.0010, 0.0055, 1.95, 0.001, 10, False),  # ... but more than a tight one
+    (0.0056, 0.0015, 0.0055, 1.95, 0.001, 10, True),  # 3.7 SE: not significant at 10 replicas
+    (0.0056, 0.0010, 0.0055, 1.95, 0.001, 2, True),   # 2 replicas: an SE that says little
+    (0.004, 0.002, 0.5, 1.95, 0.01, 10, True),        # a last term within noise
+    (1e-4, np.nan, 1e-4, 1.95, np.nan, None, True),   # no error bar: 10x the tolerance
+    (0.03, np.nan, 0.03, 1.95, np.nan, None, False),
+    (0.03, 0.02, 0.03, 1.95, 0.01, 2, False),         # large whatever the SE
+    (0.2, 0.1, 14.0, 100.0, 5.0, 2, False),           # c_K = 0.2: no noise, even for 2 replicas
 ])
-def test_series_convergence_rule(tail, tail_se, remainder, msd, msd_se, converged):
+def test_series_convergence_rule(tail, tail_se, remainder, msd, msd_se, replicas, converged):
     from analysis.estimators import series_converged
 
-    assert series_converged(tail, tail_se, remainder, msd, msd_se) is converged
+    assert series_converged(tail, tail_se, remainder, msd, msd_se, replicas) is converged
 
 
 # --------------------------------------------------------------------------- errors

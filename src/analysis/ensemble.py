@@ -100,7 +100,7 @@ class ReplicaEnsemble:
             out[name + "_se"] = e
         out["msd_per_collision_converged"] = est.series_converged(
             out["series_tail"], out["series_tail_se"], out["series_remainder"],
-            out["msd_per_collision"], out["msd_per_collision_se"])
+            out["msd_per_collision"], out["msd_per_collision_se"], self.replicas)
         if T["time_grid"].size:
             out["msd_time_grid"] = T["time_grid"]
             for name in ("msd_time", "collisions_time"):

@@ -31,6 +31,7 @@ __all__ = ["ESTIMATORS", "evaluate", "jackknife", "finite_msd_from_c", "series_c
 # The truncated sum sum_{k<=K} c_k stands for the whole series only if what it leaves out
 # is negligible: below the sum's error bar, or below this fraction of the sum.
 SERIES_TAIL_TOLERANCE = 1e-3
+SERIES_TAIL_LARGE = 0.05
 
 
 def _div(a, b):
@@ -95,25 +96,31 @@ def series_remainder(T):
     return float(np.inf) if rho >= 1.0 else float(ck[-1] * rho / (1.0 - rho))
 
 
-def series_converged(tail, tail_se, remainder, msd, msd_se) -> bool:
+def series_converged(tail, tail_se, remainder, msd, msd_se, replicas=None) -> bool:
     """Whether sum_{k<=K} c_k is the MSD per collision within its error, not a truncation.
 
-    False when the last term c_K is significantly positive (above 3 of its standard
-    errors; with no error bar, e.g. one run, above 10 SERIES_TAIL_TOLERANCE of the sum)
-    and the estimated remainder (:func:`series_remainder`, inf if the terms do not decay)
-    is larger than what would notice it: the sum's standard error, or
-    SERIES_TAIL_TOLERANCE of the sum.  Then the series has not decayed by k = K, the
-    sum is a lower bound, and K (max_lag) must grow.
+    False when the last term c_K is significantly positive and the estimated remainder
+    (:func:`series_remainder`, inf if the terms do not decay) is larger than what would
+    notice it: the sum's standard error, or SERIES_TAIL_TOLERANCE of the sum.  Then the
+    series has not decayed by k = K, the sum is a lower bound, and K (max_lag) must grow.
+
+    "Significantly positive": above SERIES_TAIL_LARGE (c_1 = 1: a correlation at lag K
+    still that large is no noise at any sample size used here) or 10
+    SERIES_TAIL_TOLERANCE of the sum, or, with a
+    jackknife SE over ``replicas`` independent replicas, above the one-sided 0.1 % point
+    of Student's t with replicas - 1 degrees of freedom times that SE (4.3 SE for 10
+    replicas; with 2 replicas the SE itself is too uncertain to rely on: 318 SE).
     """
     def finite(x):
         return x is not None and bool(np.isfinite(x))
 
     if not (finite(tail) and finite(msd)) or remainder is None or remainder != remainder:
         return False
-    if finite(tail_se):
-        significant = tail > 3.0 * tail_se
-    else:
-        significant = tail > 10.0 * SERIES_TAIL_TOLERANCE * abs(msd)
+    significant = tail > min(SERIES_TAIL_LARGE, 10.0 * SERIES_TAIL_TOLERANCE * abs(msd))
+    if not significant and finite(tail_se) and replicas is not None and replicas >= 2:
+        from scipy.stats import t as student_t
+
+        significant = tail > float(student_t.ppf(1.0 - 1e-3, replicas - 1)) * tail_se
     matters = remainder > max(msd_se if finite(msd_se) else 0.0, SERIES_TAIL_TOLERANCE * abs(msd))
     return not (significant and matters)
 
