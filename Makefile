@@ -24,6 +24,7 @@ bench: $(STAMP)
 validate: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
 	$(BIN)/python validation/table1.py --quick
+	$(BIN)/python validation/paper_figures.py --quick --quiet
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache

@@ -1,0 +1,305 @@
+"""Regenerate the paper's DSMC figures from this package: c_{k+1}/c_k, MSD per collision,
+velocity ratios and l_e/l_0 against the coefficients of restitution, with the theory's lines.
+
+    .venv/bin/python validation/paper_figures.py            # 7 values of alpha (or alpha0) a curve
+    .venv/bin/python validation/paper_figures.py --quick    # smoke run: 3 values, short runs
+    .venv/bin/python validation/paper_figures.py --figures ck1ckA MSDa
+
+The figures are those of Sec. V-VI of the paper, named by their LaTeX labels:
+ck1ckA, ck1ckB, ck1ckD (c_{k+1}/c_k, k = 1..4, with Omega of Eq. Omegafinal), MSDa, MSDb
+(<R^2>/(<N><r^2>) with 1/(1 - Omega), Eq. ele2pa), v1overv2 (<v1/v2> and <v1>/<v2> with
+Eq. vpvA), lem0Var and lesigma0var (l_e/l_0 with the random walk, Eq. ele2pb with the
+measured kappa, and the first and second Sonine approximations).  The series of each figure
+(mass and size ratios, alpha = alpha0 or alpha = 0.7) are those of its caption.
+
+Every curve is one `hcs-tracer sweep` (a TOML file and a record store under
+validation/results/paper_figures[_quick]/stores/): a rerun computes only what is missing,
+so an interrupted run loses nothing that had finished, and curves shared by several
+figures are computed once.  Writes <figure>.png, points.csv and index.md next to the stores.
+A point whose collisional series has not decayed by k = K is drawn with an open marker in
+the MSD and l_e figures (its value is a lower bound; see docs/analysis.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+RESULTS = os.path.join(HERE, "results")
+
+GRID = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+QUICK_GRID = (0.5, 0.8, 1.0)
+FIXED_ALPHA = 0.7          # figures against alpha0 (ck1ckD, MSDb)
+SIGMA_COLOURS = {0.5: "tab:blue", 1.0: "black", 2.0: "tab:red"}
+K_MARKERS = ("o", "s", "^", "v")
+SERIES_MARKERS = {(2.0, 1.0): "s", (1.0, 0.5): "*", (1.0, 1.0): "v", (1.0, 2.0): "^",
+                  (0.5, 1.0): "o"}
+_MSD_SERIES = ((2.0, 1.0), (1.0, 0.5), (1.0, 1.0), (1.0, 2.0), (0.5, 1.0))
+
+# label: (x variable, [(m0/m, sigma0/sigma), ...] from top to bottom as in the caption, kind)
+FIGURES = {
+    "ck1ckA": ("alpha", ((8.0, 1.0), (6.0, 1.0), (4.0, 1.0), (2.0, 1.0), (1.0, 1.0), (0.5, 1.0),
+                         (0.125, 1.0)), "ratios"),
+    "ck1ckB": ("alpha", ((6.0, 0.5), (6.0, 1.0), (6.0, 2.0), (2.0, 0.5), (2.0, 1.0), (2.0, 2.0),
+                         (1.0, 0.5), (1.0, 1.0), (1.0, 2.0)), "ratios"),
+    "ck1ckD": ("alpha0", ((6.0, 1.0), (2.0, 1.0), (1.0, 0.5), (1.0, 1.0), (1.0, 2.0),
+                          (0.5, 1.0)), "ratios"),
+    "MSDa": ("alpha", _MSD_SERIES, "msd"),
+    "MSDb": ("alpha0", _MSD_SERIES, "msd"),
+    "v1overv2": ("alpha", _MSD_SERIES, "velocity"),
+    "lem0Var": ("alpha", ((2.0, 1.0), (1.0, 1.0), (0.5, 1.0)), "le"),
+    "lesigma0var": ("alpha", ((1.0, 0.5), (1.0, 1.0), (1.0, 2.0)), "le"),
+}
+
+
+def curve_name(xvar: str, m0: float, s0: float) -> str:
+    fixed = "alpha_eq_alpha0" if xvar == "alpha" else f"alpha_{FIXED_ALPHA:g}"
+    return f"{fixed}_m{m0:g}_s{s0:g}".replace(".", "p")
+
+
+def curves_of(figures) -> list:
+    """The distinct (x variable, m0/m, sigma0/sigma) curves the figures need, in first-use order."""
+    out = []
+    for name in figures:
+        xvar, series, _ = FIGURES[name]
+        for m0, s0 in series:
+            if (xvar, m0, s0) not in out:
+                out.append((xvar, m0, s0))
+    return out
+
+
+def sweep_config(xvar, m0, s0, grid, collisions, replicas, seed) -> str:
+    """The TOML text of one curve's sweep (alpha0 = alpha unless the curve is against alpha0)."""
+    lines = ['method = "dsmc"', f"mass_ratio = {m0!r}", f"size_ratio = {s0!r}",
+             f"tracer_collisions = {int(collisions)}", f"replicas = {int(replicas)}",
+             f"seed = {int(seed)}", f'store = "{curve_name(xvar, m0, s0)}.sweep"']
+    if xvar == "alpha0":
+        lines.append(f"alpha = {FIXED_ALPHA!r}")
+    lines += ["", "[grid]", f"{xvar} = [{', '.join(repr(float(x)) for x in grid)}]", ""]
+    return "\n".join(lines)
+
+
+def run_curves(curves, grid, collisions, replicas, seed, stores, workers, quiet) -> dict:
+    """{curve: [summary per grid value]} through hcs-tracer sweep stores (resumable)."""
+    from hcs_tracer.sweep import load_config, run_sweep
+
+    os.makedirs(stores, exist_ok=True)
+    out = {}
+    for i, (xvar, m0, s0) in enumerate(curves):
+        path = os.path.join(stores, curve_name(xvar, m0, s0) + ".toml")
+        with open(path, "w") as fh:
+            fh.write(sweep_config(xvar, m0, s0, grid, collisions, replicas, seed))
+        if not quiet:
+            print(f"[{i + 1}/{len(curves)}] {os.path.basename(path)}", flush=True)
+        res = run_sweep(load_config(path), workers=workers, quiet=quiet,
+                        command=" ".join(sys.argv))
+        out[(xvar, m0, s0)] = res["summaries"]
+    return out
+
+
+def measured(s: dict, kind: str) -> dict:
+    """The plotted numbers of one point summary (value, SE)."""
+    r = {"converged": bool(s.get("msd_per_collision_converged", True))}
+    if kind == "ratios":
+        r["ratios"] = [(s["ratios"][k], s["ratios_se"][k]) for k in range(4)]
+    elif kind == "msd":
+        r["msd"] = (s["msd_per_collision"], s["msd_per_collision_se"])
+    elif kind == "velocity":
+        r["v1_over_v2"] = (s["velocity_ratio"], s["velocity_ratio_se"])
+        r["mean_ratio"] = (s["mean_velocity_ratio"], s["mean_velocity_ratio_se"])
+    else:
+        r["le"] = (effective_free_path(s), effective_free_path_se(s))
+    return r
+
+
+def effective_free_path(s: dict) -> float:
+    """l_e/l_0 measured: l_e^2 = <R^2>/<N> = msd_per_collision <r^2> and l_0 = <r>, i.e.
+    sqrt(2 kappa msd_per_collision) (Eqs. ele2pb, kappaDef)."""
+    return math.sqrt(2.0 * s["kappa"] * s["msd_per_collision"])
+
+
+def effective_free_path_se(s: dict) -> float:
+    # first-order propagation: the MSD's error dominates (kappa's SE is ~100x smaller)
+    le = effective_free_path(s)
+    rel = math.hypot(s["msd_per_collision_se"] / s["msd_per_collision"],
+                     s["kappa_se"] / s["kappa"])
+    return 0.5 * le * rel
+
+
+def theory_lines(xvar, m0, s0, kind, kappa=1.0):
+    """(x, {label: y}) on a fine grid for the solid/dashed lines of a curve."""
+    import theory
+
+    x = np.linspace(min(GRID[0], QUICK_GRID[0]) - 0.05, 1.0, 66)
+    a, a0 = (x, x) if xvar == "alpha" else (np.full_like(x, FIXED_ALPHA), x)
+    omega = theory.perseverance(a, a0, m0, s0)
+    if kind == "ratios":
+        return x, {"Omega": omega}
+    if kind == "msd":
+        return x, {"1/(1 - Omega)": theory.msd_per_collision(omega)}
+    if kind == "velocity":
+        return x, {"Eq. vpvA": theory.velocity_ratio(a, a0, m0, s0)}
+    return x, {"random walk": theory.effective_free_path_random_walk(a, a0, m0, s0, kappa),
+               "1st Sonine": theory.effective_free_path_sonine(a, a0, m0, s0, order=1),
+               "2nd Sonine": theory.effective_free_path_sonine(a, a0, m0, s0, order=2)}
+
+
+def draw(name, data, grid, path):
+    """One figure as the paper draws it; returns the path."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    xvar, series, kind = FIGURES[name]
+    fig = Figure(figsize=(6.4, 5.0))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(111)
+    styles = {"random walk": "-", "1st Sonine": ":", "2nd Sonine": "--"}
+    for i, (m0, s0) in enumerate(series):
+        summaries = data[(xvar, m0, s0)]
+        # the paper's colours: by sigma0/sigma in Figs. ck1ckB/D, top to bottom in the l_e ones
+        colour = {"ratios": SIGMA_COLOURS.get(s0, "grey"),
+                  "le": ("tab:blue", "black", "tab:red")[i % 3]}.get(kind, "black")
+        label = f"m0/m={m0:g}, s0/s={s0:g}"
+        points = [measured(s, kind) for s in summaries]
+        kappa = float(np.mean([s["kappa"] for s in summaries]))
+        tx, lines = theory_lines(xvar, m0, s0, kind, kappa)
+        for lab, y in lines.items():
+            ax.plot(tx, y, styles.get(lab, "-"), color=colour, lw=1)
+        if kind == "ratios":
+            # as the paper: no c5/c4 for m0/m = 1/8 (c4 is near zero: ratios of noise)
+            for k in range(3 if m0 < 0.2 else 4):
+                y = [p["ratios"][k][0] for p in points]
+                e = [p["ratios"][k][1] for p in points]
+                ax.errorbar(grid, y, yerr=e, fmt=K_MARKERS[k], color=colour, mfc="none", ms=5,
+                            label=label if k == 0 else None)
+        else:
+            key = {"msd": "msd", "velocity": "v1_over_v2", "le": "le"}[kind]
+            marker = SERIES_MARKERS.get((m0, s0), "o") if kind != "le" else "o"
+            for p, x in zip(points, grid):
+                v, e = p[key]
+                filled = p["converged"] or kind == "velocity"
+                ax.errorbar([x], [v], yerr=[e], fmt=marker, color=colour, ms=6,
+                            mfc=colour if filled else "none")
+            ax.plot([], [], marker, color=colour, label=label)
+            if kind == "velocity":
+                y = [p["mean_ratio"][0] for p in points]
+                e = [p["mean_ratio"][1] for p in points]
+                ax.errorbar(grid, y, yerr=e, fmt=marker, color=colour, mfc="none", ms=6)
+    ax.set_xlabel(r"$\alpha=\alpha_0$" if xvar == "alpha" else
+                  rf"$\alpha_0$ ($\alpha={FIXED_ALPHA:g}$)")
+    ax.set_ylabel({"ratios": r"$c_{k+1}/c_k$", "msd": r"$\langle R^2\rangle/(\langle N\rangle"
+                   r"\langle r^2\rangle)$", "velocity": r"$\langle v_1/v_2\rangle$ (filled), "
+                   r"$\langle v_1\rangle/\langle v_2\rangle$ (open)",
+                   "le": r"$\ell_e/\ell_0$"}[kind])
+    if kind == "ratios":
+        # the lines set the range; a point beyond it is noise (its error bar says so)
+        ax.set_ylim(min(line.get_ydata().min() for line in ax.get_lines()) - 0.1, 1.05)
+        ax.axhline(1.0, color="grey", lw=0.5)
+    note = {"ratios": "k = 1, 2, 3, 4: circles, squares, up, down triangles (no k = 4 for "
+                      "m0/m = 1/8, as the paper); lines: Omega",
+            "msd": "lines: 1/(1 - Omega); open: series not decayed by K (a lower bound)",
+            "velocity": "lines: Eq. vpvA",
+            "le": "solid: random walk (measured kappa), dotted/dashed: 1st/2nd Sonine; "
+                  "open: series not decayed"}[kind]
+    ax.set_title(f"{name} (DSMC, hcs-tracer)\n{note}", fontsize=8)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    return path
+
+
+CSV_FIELDS = ("curve", "alpha", "alpha0", "mass_ratio", "size_ratio", "tracer_collisions",
+              "replicas", "c2/c1", "c2/c1_se", "c3/c2", "c3/c2_se", "c4/c3", "c4/c3_se",
+              "c5/c4", "c5/c4_se", "omega_theory", "msd_per_collision", "msd_per_collision_se",
+              "msd_per_collision_converged", "kappa", "le_over_l0", "le_over_l0_se",
+              "velocity_ratio", "velocity_ratio_se", "mean_velocity_ratio",
+              "mean_velocity_ratio_se", "velocity_ratio_theory")
+
+
+def csv_rows(data) -> list:
+    rows = []
+    for (xvar, m0, s0), summaries in data.items():
+        for s in summaries:
+            row = {"curve": curve_name(xvar, m0, s0), "alpha": s["alpha"], "alpha0": s["alpha0"],
+                   "mass_ratio": s["mass_ratio"], "size_ratio": s["size_ratio"],
+                   "tracer_collisions": s["tracer_collisions"], "replicas": s["replicas"]}
+            for k in range(4):
+                row[f"c{k + 2}/c{k + 1}"] = s["ratios"][k]
+                row[f"c{k + 2}/c{k + 1}_se"] = s["ratios_se"][k]
+            row.update({"omega_theory": s["theory"]["perseverance"],
+                        "msd_per_collision": s["msd_per_collision"],
+                        "msd_per_collision_se": s["msd_per_collision_se"],
+                        "msd_per_collision_converged": s["msd_per_collision_converged"],
+                        "kappa": s["kappa"], "le_over_l0": effective_free_path(s),
+                        "le_over_l0_se": effective_free_path_se(s),
+                        "velocity_ratio": s["velocity_ratio"],
+                        "velocity_ratio_se": s["velocity_ratio_se"],
+                        "mean_velocity_ratio": s["mean_velocity_ratio"],
+                        "mean_velocity_ratio_se": s["mean_velocity_ratio_se"],
+                        "velocity_ratio_theory": s["theory"]["velocity_ratio"]})
+            rows.append(row)
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="3 values a curve, short runs (smoke)")
+    ap.add_argument("--figures", nargs="+", choices=sorted(FIGURES), default=list(FIGURES))
+    ap.add_argument("--collisions", type=float, default=None,
+                    help="counted tracer collisions a point (default 4e6; quick 3e5)")
+    ap.add_argument("--replicas", type=int, default=None, help="replicas a point (default 4; quick 2)")
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--out", default=None, help="output directory "
+                    "(default validation/results/paper_figures[_quick])")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    grid = QUICK_GRID if args.quick else GRID
+    collisions = args.collisions or (3e5 if args.quick else 4e6)
+    replicas = args.replicas or (2 if args.quick else 4)
+    out = args.out or os.path.join(RESULTS, "paper_figures_quick" if args.quick else "paper_figures")
+    os.makedirs(out, exist_ok=True)
+
+    t0 = time.perf_counter()
+    curves = curves_of(args.figures)
+    data = run_curves(curves, grid, collisions, replicas, args.seed, os.path.join(out, "stores"),
+                      args.workers, args.quiet)
+    written = [draw(name, data, grid, os.path.join(out, f"{name}.png")) for name in args.figures]
+    rows = csv_rows(data)
+    with open(os.path.join(out, "points.csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    from hcs_tracer import __version__
+
+    wall = time.perf_counter() - t0
+    core = sum(s.get("core_seconds") or 0.0 for ss in data.values() for s in ss)
+    not_decayed = [r for r in rows if not r["msd_per_collision_converged"]]
+    lines = [f"# The paper's DSMC figures, regenerated{' (quick)' if args.quick else ''}", "",
+             f"hcs-tracer {__version__}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; command `{' '.join(['validation/paper_figures.py'] + (argv if argv is not None else sys.argv[1:]))}`; "
+             f"{len(rows)} points on {len(curves)} curves, {int(collisions):,} counted tracer "
+             f"collisions and {replicas} replicas a point, seed {args.seed}; the records hold "
+             f"{core:.0f} core-seconds of DSMC; this run took {wall:.0f} s (it computed only "
+             "what the stores did not hold).", ""]
+    for name, path in zip(args.figures, written):
+        lines.append(f"- `{name}`: ![{name}]({os.path.basename(path)})")
+    lines += ["", f"Points whose collisional series had not decayed by k = K (MSD per collision a "
+              f"lower bound): {len(not_decayed)}"
+              + ("" if not not_decayed else ": " + ", ".join(
+                  f"{r['curve']} alpha={r['alpha']:g} alpha0={r['alpha0']:g}" for r in not_decayed)),
+              "", "All numbers: `points.csv`."]
+    with open(os.path.join(out, "index.md"), "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+    print(f"wrote {len(written)} figures, points.csv and index.md in {out} ({wall:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
