@@ -22,6 +22,8 @@ def test_curves_shared_by_figures_are_run_once():
     assert len(curves) == 5 == len(set(curves))
     assert ("alpha", 2.0, 1.0) in curves and ("alpha", 0.5, 1.0) in curves
     assert len(pf.curves_of(list(pf.FIGURES))) == 19
+    # App. A's figures reuse curves of ck1ckA and MSDa
+    assert set(pf.curves_of(["ck1ckABC", "MSDABC"])) <= set(pf.curves_of(["ck1ckA", "MSDa"]))
 
 
 @pytest.mark.parametrize("xvar", ["alpha", "alpha0"])

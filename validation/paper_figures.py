@@ -5,11 +5,12 @@ velocity ratios and l_e/l_0 against the coefficients of restitution, with the th
     .venv/bin/python validation/paper_figures.py --quick    # smoke run: 3 values, short runs
     .venv/bin/python validation/paper_figures.py --figures ck1ckA MSDa
 
-The figures are those of Sec. V-VI of the paper, named by their LaTeX labels:
+The figures are those of Sec. V-VI and App. A of the paper, named by their LaTeX labels:
 ck1ckA, ck1ckB, ck1ckD (c_{k+1}/c_k, k = 1..4, with Omega of Eq. Omegafinal), MSDa, MSDb
 (<R^2>/(<N><r^2>) with 1/(1 - Omega), Eq. ele2pa), v1overv2 (<v1/v2> and <v1>/<v2> with
 Eq. vpvA), lem0Var and lesigma0var (l_e/l_0 with the random walk, Eq. ele2pb with the
-measured kappa, and the first and second Sonine approximations).  The series of each figure
+measured kappa, and the first and second Sonine approximations), ck1ckABC and MSDABC
+(Omega and 1/(1 - Omega) against Omega_LRR and Omega_RRR, Eqs. xgralEB and xgralEC).  The series of each figure
 (mass and size ratios, alpha = alpha0 or alpha = 0.7) are those of its caption.
 
 Every curve is one `hcs-tracer sweep` (a TOML file and a record store under
@@ -56,7 +57,13 @@ FIGURES = {
     "v1overv2": ("alpha", _MSD_SERIES, "velocity"),
     "lem0Var": ("alpha", ((2.0, 1.0), (1.0, 1.0), (0.5, 1.0)), "le"),
     "lesigma0var": ("alpha", ((1.0, 0.5), (1.0, 1.0), (1.0, 2.0)), "le"),
+    # App. A: Omega against its left/right rectangle-rule variants (curves of ck1ckA, MSDa)
+    "ck1ckABC": ("alpha", ((4.0, 1.0), (1.0, 1.0), (0.125, 1.0)), "ratios_abc"),
+    "MSDABC": ("alpha", ((2.0, 1.0), (1.0, 1.0), (0.5, 1.0)), "msd_abc"),
 }
+# lines of the App. A figures: (label, style, colour) as their captions
+ABC_LINES = (("Omega", "-", "black"), ("Omega_LRR", "--", "tab:red"),
+             ("Omega_RRR", ":", "tab:blue"))
 
 
 def curve_name(xvar: str, m0: float, s0: float) -> str:
@@ -144,6 +151,12 @@ def theory_lines(xvar, m0, s0, kind, kappa=1.0):
         return x, {"Omega": omega}
     if kind == "msd":
         return x, {"1/(1 - Omega)": theory.msd_per_collision(omega)}
+    if kind in ("ratios_abc", "msd_abc"):
+        omegas = {"Omega": omega, "Omega_LRR": theory.perseverance_lrr(a, a0, m0, s0),
+                  "Omega_RRR": theory.perseverance_rrr(a, a0, m0, s0)}
+        if kind == "msd_abc":
+            return x, {k: theory.msd_per_collision(v) for k, v in omegas.items()}
+        return x, omegas
     if kind == "velocity":
         return x, {"Eq. vpvA": theory.velocity_ratio(a, a0, m0, s0)}
     return x, {"random walk": theory.effective_free_path_random_walk(a, a0, m0, s0, kappa),
@@ -167,12 +180,15 @@ def draw(name, data, grid, path):
         colour = {"ratios": SIGMA_COLOURS.get(s0, "grey"),
                   "le": ("tab:blue", "black", "tab:red")[i % 3]}.get(kind, "black")
         label = f"m0/m={m0:g}, s0/s={s0:g}"
-        points = [measured(s, kind) for s in summaries]
+        points = [measured(s, kind.removesuffix("_abc")) for s in summaries]
         kappa = float(np.mean([s["kappa"] for s in summaries]))
         tx, lines = theory_lines(xvar, m0, s0, kind, kappa)
         for lab, y in lines.items():
-            ax.plot(tx, y, styles.get(lab, "-"), color=colour, lw=1)
-        if kind == "ratios":
+            abc = {line[0]: line for line in ABC_LINES}.get(lab) if kind.endswith("_abc") else None
+            ax.plot(tx, y, abc[1] if abc else styles.get(lab, "-"),
+                    color=abc[2] if abc else colour, lw=1)
+        kind_points = kind.removesuffix("_abc")
+        if kind_points == "ratios":
             # as the paper: no c5/c4 for m0/m = 1/8 (c4 is near zero: ratios of noise)
             for k in range(3 if m0 < 0.2 else 4):
                 y = [p["ratios"][k][0] for p in points]
@@ -180,7 +196,7 @@ def draw(name, data, grid, path):
                 ax.errorbar(grid, y, yerr=e, fmt=K_MARKERS[k], color=colour, mfc="none", ms=5,
                             label=label if k == 0 else None)
         else:
-            key = {"msd": "msd", "velocity": "v1_over_v2", "le": "le"}[kind]
+            key = {"msd": "msd", "velocity": "v1_over_v2", "le": "le"}[kind_points]
             marker = SERIES_MARKERS.get((m0, s0), "o") if kind != "le" else "o"
             for p, x in zip(points, grid):
                 v, e = p[key]
@@ -197,8 +213,8 @@ def draw(name, data, grid, path):
     ax.set_ylabel({"ratios": r"$c_{k+1}/c_k$", "msd": r"$\langle R^2\rangle/(\langle N\rangle"
                    r"\langle r^2\rangle)$", "velocity": r"$\langle v_1/v_2\rangle$ (filled), "
                    r"$\langle v_1\rangle/\langle v_2\rangle$ (open)",
-                   "le": r"$\ell_e/\ell_0$"}[kind])
-    if kind == "ratios":
+                   "le": r"$\ell_e/\ell_0$"}[kind.removesuffix("_abc")])
+    if kind.startswith("ratios"):
         # the lines set the range; a point beyond it is noise (its error bar says so)
         ax.set_ylim(min(line.get_ydata().min() for line in ax.get_lines()) - 0.1, 1.05)
         ax.axhline(1.0, color="grey", lw=0.5)
@@ -207,7 +223,11 @@ def draw(name, data, grid, path):
             "msd": "lines: 1/(1 - Omega); open: series not decayed by K (a lower bound)",
             "velocity": "lines: Eq. vpvA",
             "le": "solid: random walk (measured kappa), dotted/dashed: 1st/2nd Sonine; "
-                  "open: series not decayed"}[kind]
+                  "open: series not decayed",
+            "ratios_abc": "k = 1..4 as ck1ckA; Omega (black), Omega_LRR (red dashed), "
+                          "Omega_RRR (blue dotted)",
+            "msd_abc": "1/(1 - Omega) with Omega (black), Omega_LRR (red dashed), "
+                       "Omega_RRR (blue dotted)"}[kind]
     ax.set_title(f"{name} (DSMC, hcs-tracer)\n{note}", fontsize=8)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
