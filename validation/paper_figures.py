@@ -16,7 +16,9 @@ measured kappa, and the first and second Sonine approximations), ck1ckABC and MS
 Every curve is one `hcs-tracer sweep` (a TOML file and a record store under
 validation/results/paper_figures[_quick]/stores/): a rerun computes only what is missing,
 so an interrupted run loses nothing that had finished, and curves shared by several
-figures are computed once.  Writes <figure>.png, points.csv and index.md next to the stores.
+figures are computed once (another --collisions, --replicas or --seed needs another --out:
+a store refuses the records of a different run).  Writes <figure>.png, points.csv and
+index.md next to the stores.
 A point whose collisional series has not decayed by k = K is drawn with an open marker in
 the MSD and l_e figures (its value is a lower bound; see docs/analysis.md).
 """
@@ -289,8 +291,12 @@ def main(argv=None):
 
     t0 = time.perf_counter()
     curves = curves_of(args.figures)
-    data = run_curves(curves, grid, collisions, replicas, args.seed, os.path.join(out, "stores"),
-                      args.workers, args.quiet)
+    try:
+        data = run_curves(curves, grid, collisions, replicas, args.seed,
+                          os.path.join(out, "stores"), args.workers, args.quiet)
+    except ValueError as exc:  # a store holding another run's records (or a refused point)
+        print(f"paper_figures.py: {exc}; or give this run its own --out", file=sys.stderr)
+        return 2
     written = [draw(name, data, grid, os.path.join(out, f"{name}.png")) for name in args.figures]
     rows = csv_rows(data)
     with open(os.path.join(out, "points.csv"), "w", newline="") as fh:
