@@ -63,10 +63,14 @@ def test_a_small_figure_end_to_end_and_resumed(tmp_path):
     assert len(rows) == 3 * len(pf.QUICK_GRID)
     for r in rows:
         if float(r["alpha"]) == 1.0:
-            # elastic: l_e/l_0 within 5 SE + 3 % of the random walk with the measured kappa
+            # elastic: l_e/l_0 within 4 SE + 2 % (the closed form's own error, Sec. V) of the
+            # random walk with the measured kappa
             rw = theory.effective_free_path_random_walk(1.0, 1.0, 1.0, float(r["size_ratio"]),
                                                         float(r["kappa"]))
-            assert abs(float(r["le_over_l0"]) - rw) < 5 * float(r["le_over_l0_se"]) + 0.03 * rw
+            assert abs(float(r["le_over_l0"]) - rw) < 4 * float(r["le_over_l0_se"]) + 0.02 * rw
+            if float(r["size_ratio"]) == 1.0:
+                # elastic hard spheres, m0 = m: kappa = 1.0506 (Sec. VI; NOTES.md)
+                assert abs(float(r["kappa"]) - 1.0506) < 4 * float(r["kappa_se"])
     # a rerun computes nothing: every record is in the stores
     stamp = {p: p.stat().st_mtime_ns for p in (tmp_path / "stores").rglob("*.h5")}
     assert stamp and pf.main(argv) == 0

@@ -63,9 +63,10 @@ FIGURES = {
     "ck1ckABC": ("alpha", ((4.0, 1.0), (1.0, 1.0), (0.125, 1.0)), "ratios_abc"),
     "MSDABC": ("alpha", ((2.0, 1.0), (1.0, 1.0), (0.5, 1.0)), "msd_abc"),
 }
-# lines of the App. A figures: (label, style, colour) as their captions
-ABC_LINES = (("Omega", "-", "black"), ("Omega_LRR", "--", "tab:red"),
-             ("Omega_RRR", ":", "tab:blue"))
+# line styles: (style, colour or None for the curve's colour), as the captions say
+LINE_STYLES = {"random walk": ("-", None), "1st Sonine": (":", None), "2nd Sonine": ("--", None),
+               # App. A: Omega and its rectangle-rule variants
+               "Omega_LRR": ("--", "tab:red"), "Omega_RRR": (":", "tab:blue")}
 
 
 def curve_name(xvar: str, m0: float, s0: float) -> str:
@@ -135,7 +136,7 @@ def effective_free_path(s: dict) -> float:
 
 
 def effective_free_path_se(s: dict) -> float:
-    # first-order propagation: the MSD's error dominates (kappa's SE is ~100x smaller)
+    # first-order propagation of the two relative errors, taken as independent
     le = effective_free_path(s)
     rel = math.hypot(s["msd_per_collision_se"] / s["msd_per_collision"],
                      s["kappa_se"] / s["kappa"])
@@ -172,25 +173,23 @@ def draw(name, data, grid, path):
     from matplotlib.figure import Figure
 
     xvar, series, kind = FIGURES[name]
+    base = kind.removesuffix("_abc")     # what is measured: the App. A figures are ratios, msd
     fig = Figure(figsize=(6.4, 5.0))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(111)
-    styles = {"random walk": "-", "1st Sonine": ":", "2nd Sonine": "--"}
     for i, (m0, s0) in enumerate(series):
         summaries = data[(xvar, m0, s0)]
         # the paper's colours: by sigma0/sigma in Figs. ck1ckB/D, top to bottom in the l_e ones
         colour = {"ratios": SIGMA_COLOURS.get(s0, "grey"),
                   "le": ("tab:blue", "black", "tab:red")[i % 3]}.get(kind, "black")
         label = f"m0/m={m0:g}, s0/s={s0:g}"
-        points = [measured(s, kind.removesuffix("_abc")) for s in summaries]
+        points = [measured(s, base) for s in summaries]
         kappa = float(np.mean([s["kappa"] for s in summaries]))
         tx, lines = theory_lines(xvar, m0, s0, kind, kappa)
         for lab, y in lines.items():
-            abc = {line[0]: line for line in ABC_LINES}.get(lab) if kind.endswith("_abc") else None
-            ax.plot(tx, y, abc[1] if abc else styles.get(lab, "-"),
-                    color=abc[2] if abc else colour, lw=1)
-        kind_points = kind.removesuffix("_abc")
-        if kind_points == "ratios":
+            style, fixed = LINE_STYLES.get(lab, ("-", None))
+            ax.plot(tx, y, style, color=fixed or colour, lw=1)
+        if base == "ratios":
             # as the paper: no c5/c4 for m0/m = 1/8 (c4 is near zero: ratios of noise)
             for k in range(3 if m0 < 0.2 else 4):
                 y = [p["ratios"][k][0] for p in points]
@@ -198,7 +197,7 @@ def draw(name, data, grid, path):
                 ax.errorbar(grid, y, yerr=e, fmt=K_MARKERS[k], color=colour, mfc="none", ms=5,
                             label=label if k == 0 else None)
         else:
-            key = {"msd": "msd", "velocity": "v1_over_v2", "le": "le"}[kind_points]
+            key = {"msd": "msd", "velocity": "v1_over_v2", "le": "le"}[base]
             marker = SERIES_MARKERS.get((m0, s0), "o") if kind != "le" else "o"
             for p, x in zip(points, grid):
                 v, e = p[key]
@@ -215,8 +214,8 @@ def draw(name, data, grid, path):
     ax.set_ylabel({"ratios": r"$c_{k+1}/c_k$", "msd": r"$\langle R^2\rangle/(\langle N\rangle"
                    r"\langle r^2\rangle)$", "velocity": r"$\langle v_1/v_2\rangle$ (filled), "
                    r"$\langle v_1\rangle/\langle v_2\rangle$ (open)",
-                   "le": r"$\ell_e/\ell_0$"}[kind.removesuffix("_abc")])
-    if kind.startswith("ratios"):
+                   "le": r"$\ell_e/\ell_0$"}[base])
+    if base == "ratios":
         # the lines set the range; a point beyond it is noise (its error bar says so)
         ax.set_ylim(min(line.get_ydata().min() for line in ax.get_lines()) - 0.1, 1.05)
         ax.axhline(1.0, color="grey", lw=0.5)
@@ -240,7 +239,7 @@ def draw(name, data, grid, path):
 CSV_FIELDS = ("curve", "alpha", "alpha0", "mass_ratio", "size_ratio", "tracer_collisions",
               "replicas", "c2/c1", "c2/c1_se", "c3/c2", "c3/c2_se", "c4/c3", "c4/c3_se",
               "c5/c4", "c5/c4_se", "omega_theory", "msd_per_collision", "msd_per_collision_se",
-              "msd_per_collision_converged", "kappa", "le_over_l0", "le_over_l0_se",
+              "msd_per_collision_converged", "kappa", "kappa_se", "le_over_l0", "le_over_l0_se",
               "velocity_ratio", "velocity_ratio_se", "mean_velocity_ratio",
               "mean_velocity_ratio_se", "velocity_ratio_theory")
 
@@ -259,7 +258,8 @@ def csv_rows(data) -> list:
                         "msd_per_collision": s["msd_per_collision"],
                         "msd_per_collision_se": s["msd_per_collision_se"],
                         "msd_per_collision_converged": s["msd_per_collision_converged"],
-                        "kappa": s["kappa"], "le_over_l0": effective_free_path(s),
+                        "kappa": s["kappa"], "kappa_se": s["kappa_se"],
+                        "le_over_l0": effective_free_path(s),
                         "le_over_l0_se": effective_free_path_se(s),
                         "velocity_ratio": s["velocity_ratio"],
                         "velocity_ratio_se": s["velocity_ratio_se"],
@@ -305,11 +305,13 @@ def main(argv=None):
         w.writerows(rows)
     from hcs_tracer import __version__
 
+    command_args = argv if argv is not None else sys.argv[1:]
     wall = time.perf_counter() - t0
     core = sum(s.get("core_seconds") or 0.0 for ss in data.values() for s in ss)
     not_decayed = [r for r in rows if not r["msd_per_collision_converged"]]
     lines = [f"# The paper's DSMC figures, regenerated{' (quick)' if args.quick else ''}", "",
-             f"hcs-tracer {__version__}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; command `{' '.join(['validation/paper_figures.py'] + (argv if argv is not None else sys.argv[1:]))}`; "
+             f"hcs-tracer {__version__}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
+             f"command `{' '.join(['validation/paper_figures.py'] + command_args)}`; "
              f"{len(rows)} points on {len(curves)} curves, {int(collisions):,} counted tracer "
              f"collisions and {replicas} replicas a point, seed {args.seed}; the records hold "
              f"{core:.0f} core-seconds of DSMC; this run took {wall:.0f} s (it computed only "

@@ -26,7 +26,7 @@ import numpy as np
 from . import _kernels as K
 
 __all__ = ["ESTIMATORS", "evaluate", "jackknife", "finite_msd_from_c", "series_converged",
-           "SERIES_TAIL_TOLERANCE"]
+           "SERIES_TAIL_TOLERANCE", "SERIES_TAIL_LARGE"]
 
 # The truncated sum sum_{k<=K} c_k stands for the whole series only if what it leaves out
 # is negligible: below the sum's error bar, or below this fraction of the sum.
@@ -230,8 +230,8 @@ def free_time_density(T):
 
 ESTIMATORS = {f.__name__: f for f in (
     dot_products, c, ratios, mean_free_path, mean_square_free_path, kappa, msd_per_collision,
-    series_tail, series_remainder, msd_window, msd_series, mean_free_time, mean_square_free_time, mean_cos_theta,
-    mean_persistence_ratio, velocity_ratio, mean_velocity_ratio, perseverance,
+    series_tail, series_remainder, msd_window, msd_series, mean_free_time, mean_square_free_time,
+    mean_cos_theta, mean_persistence_ratio, velocity_ratio, mean_velocity_ratio, perseverance,
     mean_square_speed_pre, mean_square_speed_post, msd_time, collisions_time,
     free_path_density, free_time_density,
 )}

@@ -150,8 +150,8 @@ class EDMDParameters:
             raise ValueError(f"density must be > 0 (gas number density n sigma^3), got {self.density!r}")
         phi = self.packing_fraction
         if phi > 0.3:
-            n_t = 0 if self.equal_tracer else self.n_tracers
-            share = n_t * self.size_ratio ** 3 / ((self.particles - n_t) + n_t * self.size_ratio ** 3)
+            gas, tracers = self._sphere_volumes()
+            share = tracers / (gas + tracers)
             fix = ("a lower --density" if share < 0.5 else
                    f"a smaller --tracer-fraction or --size-ratio (the tracers fill {100 * share:.0f} % "
                    "of that volume), or a lower --density")
@@ -251,9 +251,13 @@ class EDMDParameters:
 
     @property
     def packing_fraction(self) -> float:
+        gas, tracers = self._sphere_volumes()
+        return math.pi / 6.0 * (gas + tracers) / self.box_length ** 3 if self.box_length > 0 else 0.0
+
+    def _sphere_volumes(self):
+        """(gas, distinct tracers): the sum of sigma^3 over each kind of sphere."""
         n_t = 0 if self.equal_tracer else self.n_tracers
-        vol = (self.particles - n_t) + n_t * self.size_ratio ** 3
-        return math.pi / 6.0 * vol / self.box_length ** 3 if self.box_length > 0 else 0.0
+        return float(self.particles - n_t), n_t * self.size_ratio ** 3
 
     @property
     def mean_free_path(self) -> float:

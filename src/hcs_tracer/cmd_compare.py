@@ -25,7 +25,7 @@ from pathlib import Path
 
 from .cli import UsageError
 from .point_options import add_point_arguments, add_run_arguments, check_point_and_run
-from .report import COMMON_ROWS, plus_minus, series_warning
+from .report import COMMON_ROWS, plus_minus, series_note
 
 HELP = "theory vs DSMC vs EDMD side by side: c_{k+1}/c_k, MSD, velocity ratios, z = (EDMD-DSMC)/SE"
 
@@ -280,10 +280,9 @@ def run(args) -> int:
             notes.append("the EDMD gas became inhomogeneous (shear mode or clusters: see "
                          "max_shear_amplitude in the EDMD summary); its numbers are not the HCS's")
     for name, res in (("DSMC", dsmc), ("EDMD", edmd)):
-        if res is not None and not res.get("msd_per_collision_converged", True):
-            text = " ".join(series_warning(res, name).split())
-            notes.append(text.removeprefix(f"warning ({name}): ").replace(
-                "the collisional series", f"{name}'s collisional series", 1))
+        note = "" if res is None else series_note(res, name)
+        if note:
+            notes.append(note)
     out = {
         "parameters": {
             "alpha": args.alpha, "alpha0": alpha0, "mass_ratio": args.mass_ratio,

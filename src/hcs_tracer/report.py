@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import textwrap
 
-__all__ = ["plus_minus", "format_summary", "series_warning", "COMMON_ROWS"]
+__all__ = ["plus_minus", "format_summary", "series_note", "COMMON_ROWS"]
 
 # (label, summary key, key of the theory record to print beside it or None)
 COMMON_ROWS = (
@@ -57,25 +57,25 @@ def format_summary(out: dict, header: list[str], extra_rows=(), footer: list[str
             beside += " (Eq. vpvA)"
         lines.append(f"  {label:<28} {plus_minus(out.get(key), out.get(key + '_se'))}{beside}")
     lines.append("")
-    warning = series_warning(out)
-    if warning:
-        lines += [warning, ""]
+    note = series_note(out)
+    if note:
+        lines += textwrap.wrap("warning: " + note, 100, initial_indent="  ",
+                               subsequent_indent="    ", break_on_hyphens=False) + [""]
     lines.extend(footer)
     return "\n".join(lines)
 
 
-def series_warning(out: dict, who: str = "") -> str:
-    """A warning if the measured series has not decayed by k = K ('' if it has)."""
+def series_note(out: dict, who: str = "") -> str:
+    """One sentence if the measured series has not decayed by k = K ('' if it has)."""
     if out.get("msd_per_collision_converged", True):
         return ""
     rem = out.get("series_remainder")
     left = ("its terms do not decay" if rem is None or rem == math.inf else
             f"its terms beyond K, continued geometrically, would add about {rem:.3g}")
-    text = (f"warning{' (' + who + ')' if who else ''}: the collisional series has not decayed "
+    whose = who + "'s" if who else "the"
+    return (f"{whose} collisional series has not decayed "
             f"by k = K = {out.get('max_lag')}: c_K = "
             f"{plus_minus(out.get('series_tail'), out.get('series_tail_se'))}, and {left}, more "
             f"than the error bar of the MSD per collision. That is the sum up to K only, a lower "
             f"bound: rerun with a larger --max-lag (if c_(k+1)/c_k stays near 1 or above, "
             f"Omega >= 1 and the MSD per collision is not finite).")
-    return "\n".join(textwrap.wrap(text, 100, initial_indent="  ", subsequent_indent="    ",
-                                   break_on_hyphens=False))

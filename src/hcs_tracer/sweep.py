@@ -38,7 +38,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from analysis.json_values import json_text, jsonable
+from analysis.json_values import attribute_text, json_text
 from hcs_tracer import __version__
 
 from .cli import UsageError, _Parser
@@ -79,7 +79,8 @@ class SweepPoint:
         """What a record of this point must say to be reused (besides replica and its seed)."""
         return {"method": self.method, "package_version": __version__, "seed": self.seed,
                 "replicas": self.replicas, "tracer_collisions_requested": self.tracer_collisions,
-                "parameters": jsonable(self.params.to_dict())}
+                # as a record holds them: the text RunFile writes, read back
+                "parameters": json.loads(attribute_text(self.params.to_dict()))}
 
 
 @dataclass
