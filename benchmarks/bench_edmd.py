@@ -9,6 +9,12 @@ cache), then ``--collisions`` collisions timed with perf_counter (wall) and
 process_time (CPU; what to compare on a shared machine).  Prints a
 table and appends one JSON record to benchmarks/results/edmd.json with the
 date, command, machine and load average (the machine may be shared: say so).
+``--repeat R`` runs R rounds over all cell sizes and keeps the fastest run of each.
+
+Per density, a cost model is fitted to the cell-size scan (``cost_model``: CPU time per
+collision = a + b * events + c * pair candidates) and extrapolated to its best cell size;
+when that is below the issue's target it also prints the event cost b the target would
+need.  It says where a rate comes from, and it is only as good as the scan is steady.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.optimize import brentq
 
 from edmd import EDMDParameters, EDMDSimulation
 from edmd import _kernels as K
@@ -38,6 +45,7 @@ def measure(n, particles, alpha, collisions, cell_size=None, seed=1):
     st = sim.state
     c0, e0 = sim.collisions, sim.events
     x0 = int(st.counters[K.C_CROSS])
+    f0 = int(st.counters[K.C_FULL_SCANS])
     t0, cpu0 = time.perf_counter(), time.process_time()
     sim.advance(collisions=c0 + collisions)
     dt = time.perf_counter() - t0
@@ -51,7 +59,77 @@ def measure(n, particles, alpha, collisions, cell_size=None, seed=1):
             "events_per_second": de / dt, "events_per_cpu_second": de / cpu,
             "ns_per_event_cpu": 1e9 * cpu / de, "events_per_collision": de / dc,
             "crossings_per_collision": (int(st.counters[K.C_CROSS]) - x0) / dc,
+            # 27-cell scans: the collision's two, stale events, crossings with a forgotten best
+            "full_scans_per_collision": (int(st.counters[K.C_FULL_SCANS]) - f0) / dc,
             "state_bytes": _state_bytes(st)}
+
+
+# The issue's targets (collisions per CPU second, N = 32000, alpha = 0.9).
+TARGETS = {0.01: 240_000, 0.05: 330_000}
+
+
+def cost_model(rows):
+    """Least-squares fit of the CPU time per collision over a cell-size scan at one density:
+
+        ns per collision = b * E + c * P
+
+    E = events per collision (measured), P = pair candidates walked per collision, from the
+    measured scans: occupancy * (9 * crossings + 27 * full scans) (the expected members of
+    the cells visited; a crossing walks the 9 cells of the new face, a collision two full
+    27-cell neighbourhoods, and ~0.1-0.2 more full scans per collision replace a crossing's
+    9 cells when its stored best has gone stale).  b is the cost of an event without its candidates (the
+    collision's own work is counted as one event: a free constant made the fit ill-posed on
+    scans of a few cell sizes), c the cost of one candidate (its cache miss included).
+
+    The model's best cell size follows from crossings ~ k / w (k fitted: crossings * w is
+    geometric, 2 * 1.5 * mean free path) and P ~ n w^3 (9 k / w + 27 f).  Returns the
+    fit, the predicted best rate, and, below the density's target, the event cost b the target
+    would need at the fitted c and the candidate cost c it would need at the fitted b (None if
+    the scan has fewer than 3 cell sizes).
+    """
+    if len(rows) < 3 or len({round(r["cell_size"], 6) for r in rows}) < 3:
+        return None
+    y = np.array([1e9 * r["cpu_seconds"] / r["collisions"] for r in rows])
+    E = np.array([r["events_per_collision"] for r in rows])
+    occ = np.array([r["occupancy"] for r in rows])
+    X = np.array([r["crossings_per_collision"] for r in rows])
+    F = np.array([r["full_scans_per_collision"] for r in rows])
+    P = occ * (9.0 * X + 27.0 * F)
+    A = np.column_stack([E, P])
+    (b, c), *_ = np.linalg.lstsq(A, y, rcond=None)
+    rms = float(np.sqrt(np.mean((A @ np.array([b, c]) - y) ** 2)))
+    meaningful = bool(b > 0.0 and c >= 0.0)
+    w_obs = np.array([r["cell_size"] for r in rows])
+    n = rows[0]["density"]
+    nw3 = occ / w_obs ** 3                         # particles per volume (tracers included)
+    k = float(np.mean(X * w_obs))
+    other = float(np.mean(E - X))                  # collision, stale events, rescale share
+    f = float(np.mean(F))
+    L = rows[0]["cell_size"] * rows[0]["cells_per_side"]
+    w = np.linspace(1.0, L / 3.0, 4000)
+
+    def best(b_event, c_candidate):
+        t = (b_event * (other + k / w) + c_candidate * float(np.mean(nw3)) * w ** 3
+             * (9.0 * k / w + 27.0 * f))
+        i = int(np.argmin(t))
+        return float(w[i]), 1e9 / float(t[i])
+
+    out = {"density": n, "event_ns": float(b), "candidate_ns": float(c),
+           "rms_ns": rms, "crossings_times_w": k, "meaningful": meaningful,
+           "best_cell_size": None, "best_rate": None, "target": TARGETS.get(n),
+           "event_ns_for_target": None, "candidate_ns_for_target": None}
+    if not meaningful:
+        return out
+    out["best_cell_size"], out["best_rate"] = best(b, c)
+    target = TARGETS.get(n)
+    if target is not None and out["best_rate"] < target:
+        # the largest event cost (at the fitted candidate cost), and the largest candidate
+        # cost (at the fitted event cost), with which the best cell size reaches the target
+        if best(0.0, c)[1] > target:
+            out["event_ns_for_target"] = brentq(lambda x: best(x, c)[1] - target, 0.0, b)
+        if best(b, 0.0)[1] > target:
+            out["candidate_ns_for_target"] = brentq(lambda x: best(b, x)[1] - target, 0.0, c)
+    return out
 
 
 def _state_bytes(st):
@@ -76,6 +154,8 @@ def main(argv=None):
     ap.add_argument("--densities", type=float, nargs="+", default=[0.01, 0.05])
     ap.add_argument("--occupancies", type=float, nargs="+", default=[0.1, 0.25, 0.5, 1.0, 2.0],
                     help="cell-size scan: mean particles per cell")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="rounds over the scan; the fastest run of each cell size is kept")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-save", action="store_true")
     a = ap.parse_args(argv)
@@ -83,35 +163,59 @@ def main(argv=None):
         a.collisions = 60_000
         a.occupancies = [0.25, 1.0]
     load0 = os.getloadavg()
-    rows = []
+    rows, models = [], []
     print(f"EDMD benchmark: N={a.particles} alpha={a.alpha}, load average {load0}")
     print(f"{'n':>6} {'cell':>6} {'occ':>6} {'coll/s':>10} {'events/s':>10} {'ev/coll':>8} "
           f"{'cross/coll':>10} {'coll/cpu-s':>10} {'ns/ev-cpu':>9}")
     # untimed warm-up: the first simulation of a process measured ~1.5x slower in A/B runs
     measure(a.densities[0], min(a.particles, 4000), a.alpha, 20_000)
     for n in a.densities:
-        scan = []
-        for occ in a.occupancies:
-            w = max(1.0, (occ / n) ** (1.0 / 3.0))
-            r = measure(n, a.particles, a.alpha, a.collisions // 2, cell_size=w)
-            r["kind"] = "scan"
-            scan.append(r)
-        r = measure(n, a.particles, a.alpha, a.collisions)
-        r["kind"] = "default"
-        for x in scan + [r]:
+        configs = [("scan", max(1.0, (occ / n) ** (1.0 / 3.0)), a.collisions // 2)
+                   for occ in a.occupancies] + [("default", None, a.collisions)]
+        fastest = [None] * len(configs)
+        # rounds over all cell sizes, the fastest of each kept: the host's speed drifts
+        # from one minute to the next, and a cell-size scan must not follow the drift
+        for _ in range(a.repeat):
+            for c, (kind, w, ncoll) in enumerate(configs):
+                r = measure(n, a.particles, a.alpha, ncoll, cell_size=w)
+                r["kind"] = kind
+                r["repeats"] = a.repeat
+                if fastest[c] is None or (r["collisions_per_cpu_second"]
+                                          > fastest[c]["collisions_per_cpu_second"]):
+                    fastest[c] = r
+        for x in fastest:
             print(f"{x['density']:>6g} {x['cell_size']:>6.2f} {x['occupancy']:>6.2f} "
                   f"{x['collisions_per_second']:>10.0f} {x['events_per_second']:>10.0f} "
                   f"{x['events_per_collision']:>8.1f} {x['crossings_per_collision']:>10.1f} "
                   f"{x['collisions_per_cpu_second']:>10.0f} {x['ns_per_event_cpu']:>9.0f}"
                   f"{'   <- default rule' if x['kind'] == 'default' else ''}")
-        rows += scan + [r]
+        rows += fastest
+        model = cost_model(fastest)
+        if model is None:
+            continue
+        models.append(model)
+        if not model["meaningful"]:
+            print("  cost model: no meaningful fit (a negative cost: the host's speed changed "
+                  "during the scan; raise --repeat)")
+            continue
+        line = (f"  cost model (CPU ns per collision, rms {model['rms_ns']:.0f}): "
+                f"{model['event_ns']:.0f} per event + "
+                f"{model['candidate_ns']:.1f} per pair candidate; best cell "
+                f"{model['best_cell_size']:.2f} -> {model['best_rate'] / 1e3:.0f} k/cpu-s")
+        if model["target"] and model["best_rate"] < model["target"]:
+            need_b, need_c = model["event_ns_for_target"], model["candidate_ns_for_target"]
+            line += (f"\n    the target {model['target'] / 1e3:.0f} k needs events of "
+                     + (f"<= {need_b:.0f} ns" if need_b is not None else "no cost")
+                     + " or candidates of "
+                     + (f"<= {need_c:.1f} ns" if need_c is not None else "no cost"))
+        print(line)
     load1 = os.getloadavg()
     record = {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
               "command": " ".join([os.path.basename(sys.executable), *sys.argv]),
               "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
               "load_average_before": load0, "load_average_after": load1,
               "note": "one core per measurement; the machine may be shared (see load average)",
-              "results": rows}
+              "results": rows, "cost_models": models}
     if not a.no_save:
         RESULTS.parent.mkdir(parents=True, exist_ok=True)
         old = json.loads(RESULTS.read_text()) if RESULTS.exists() else []

@@ -721,11 +721,14 @@ def superblock_sums(ring, t, s0, nb, msd_grid, lag_out, win_out,
     G = msd_grid.shape[0]
     hm = C - SUPERBLOCK
     end = hm + nb                  # slots in use: 0 .. end-1
+    # the buffer as one flat row: LLVM vectorises the stride-3 loads there (shuffles), not
+    # through the 3-d index (1.55 -> 0.8 ns per event in L1)
+    f = ring[t].reshape(3 * C)
     for u in range(end):
         uu = np.uint64(u)
-        PX[uu] = ring[t, uu, 0]
-        PY[uu] = ring[t, uu, 1]
-        PZ[uu] = ring[t, uu, 2]
+        PX[uu] = f[np.uint64(3) * uu]
+        PY[uu] = f[np.uint64(3) * uu + np.uint64(1)]
+        PZ[uu] = f[np.uint64(3) * uu + np.uint64(2)]
     # displacements, newest first: R[y] = r_c, c = s0 + nb - 1 - y (slot x = end - 1 - y);
     # zero where c < 1 (no displacement) and in the padding
     ny = RX.shape[0]
