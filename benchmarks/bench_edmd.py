@@ -12,9 +12,10 @@ date, command, machine and load average (the machine may be shared: say so).
 ``--repeat R`` runs R rounds over all cell sizes and keeps the fastest run of each.
 
 Per density, a cost model is fitted to the cell-size scan (``cost_model``: CPU time per
-collision = a + b * events + c * pair candidates) and extrapolated to its best cell size;
-when that is below the issue's target it also prints the event cost b the target would
-need.  It says where a rate comes from, and it is only as good as the scan is steady.
+collision = b * events + c * pair candidates) and extrapolated to its best cell size; when
+that is below the issue's target it also prints the event cost b, or the candidate cost c,
+the target would need.  It says where a rate comes from, and it is only as good as the scan
+is steady.
 """
 
 from __future__ import annotations
@@ -66,9 +67,10 @@ def measure(n, particles, alpha, collisions, cell_size=None, seed=1):
 
 # The issue's targets (collisions per CPU second, N = 32000, alpha = 0.9).
 TARGETS = {0.01: 240_000, 0.05: 330_000}
+TARGET_PARTICLES, TARGET_ALPHA = 32000, 0.9
 
 
-def cost_model(rows):
+def cost_model(rows, target=None):
     """Least-squares fit of the CPU time per collision over a cell-size scan at one density:
 
         ns per collision = b * E + c * P
@@ -77,15 +79,16 @@ def cost_model(rows):
     measured scans: occupancy * (9 * crossings + 27 * full scans) (the expected members of
     the cells visited; a crossing walks the 9 cells of the new face, a collision two full
     27-cell neighbourhoods, and ~0.1-0.2 more full scans per collision replace a crossing's
-    9 cells when its stored best has gone stale).  b is the cost of an event without its candidates (the
-    collision's own work is counted as one event: a free constant made the fit ill-posed on
-    scans of a few cell sizes), c the cost of one candidate (its cache miss included).
+    9 cells when its stored best has gone stale).  b is the cost of an event without its
+    candidates (the collision's own work counts as one event: a free constant made the fit
+    ill-posed on scans of a few cell sizes), c the cost of one candidate (its cache miss
+    included).
 
     The model's best cell size follows from crossings ~ k / w (k fitted: crossings * w is
     geometric, 2 * 1.5 * mean free path) and P ~ n w^3 (9 k / w + 27 f).  Returns the
-    fit, the predicted best rate, and, below the density's target, the event cost b the target
-    would need at the fitted c and the candidate cost c it would need at the fitted b (None if
-    the scan has fewer than 3 cell sizes).
+    fit, the predicted best rate, and, below ``target`` (collisions per CPU second), the event
+    cost b the target would need at the fitted c and the candidate cost c it would need at the
+    fitted b (None if the scan has fewer than 3 cell sizes).
     """
     if len(rows) < 3 or len({round(r["cell_size"], 6) for r in rows}) < 3:
         return None
@@ -116,12 +119,11 @@ def cost_model(rows):
 
     out = {"density": n, "event_ns": float(b), "candidate_ns": float(c),
            "rms_ns": rms, "crossings_times_w": k, "meaningful": meaningful,
-           "best_cell_size": None, "best_rate": None, "target": TARGETS.get(n),
+           "best_cell_size": None, "best_rate": None, "target": target,
            "event_ns_for_target": None, "candidate_ns_for_target": None}
     if not meaningful:
         return out
     out["best_cell_size"], out["best_rate"] = best(b, c)
-    target = TARGETS.get(n)
     if target is not None and out["best_rate"] < target:
         # the largest event cost (at the fitted candidate cost), and the largest candidate
         # cost (at the fitted event cost), with which the best cell size reaches the target
@@ -159,9 +161,11 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-save", action="store_true")
     a = ap.parse_args(argv)
+    if a.repeat < 1:
+        ap.error(f"--repeat must be >= 1; got {a.repeat}")
     if a.quick:
         a.collisions = 60_000
-        a.occupancies = [0.25, 1.0]
+        a.occupancies = [0.1, 0.25, 1.0]   # three cell sizes: the least the cost model fits
     load0 = os.getloadavg()
     rows, models = [], []
     print(f"EDMD benchmark: N={a.particles} alpha={a.alpha}, load average {load0}")
@@ -190,7 +194,8 @@ def main(argv=None):
                   f"{x['collisions_per_cpu_second']:>10.0f} {x['ns_per_event_cpu']:>9.0f}"
                   f"{'   <- default rule' if x['kind'] == 'default' else ''}")
         rows += fastest
-        model = cost_model(fastest)
+        on_target = a.particles == TARGET_PARTICLES and a.alpha == TARGET_ALPHA
+        model = cost_model(fastest, TARGETS.get(n) if on_target else None)
         if model is None:
             continue
         models.append(model)
@@ -205,9 +210,9 @@ def main(argv=None):
         if model["target"] and model["best_rate"] < model["target"]:
             need_b, need_c = model["event_ns_for_target"], model["candidate_ns_for_target"]
             line += (f"\n    the target {model['target'] / 1e3:.0f} k needs events of "
-                     + (f"<= {need_b:.0f} ns" if need_b is not None else "no cost")
+                     + (f"<= {need_b:.0f} ns" if need_b is not None else "(not even at 0 ns)")
                      + " or candidates of "
-                     + (f"<= {need_c:.1f} ns" if need_c is not None else "no cost"))
+                     + (f"<= {need_c:.1f} ns" if need_c is not None else "(not even at 0 ns)"))
         print(line)
     load1 = os.getloadavg()
     record = {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
