@@ -105,16 +105,16 @@ def series_converged(tail, tail_se, remainder, msd, msd_se, replicas=None) -> bo
     series has not decayed by k = K, the sum is a lower bound, and K (max_lag) must grow.
 
     "Significantly positive": above SERIES_TAIL_LARGE (c_1 = 1: a correlation at lag K
-    still that large is no noise at any sample size used here) or 10
-    SERIES_TAIL_TOLERANCE of the sum, or, with a
-    jackknife SE over ``replicas`` independent replicas, above the one-sided 0.1 % point
-    of Student's t with replicas - 1 degrees of freedom times that SE (4.3 SE for 10
-    replicas; with 2 replicas the SE itself is too uncertain to rely on: 318 SE).
+    still that large is no noise at any sample size used here) or 10 SERIES_TAIL_TOLERANCE
+    of the sum, or, with a jackknife SE over ``replicas`` independent replicas, above the
+    one-sided 0.1 % point of Student's t with replicas - 1 degrees of freedom times that SE
+    (4.3 SE for 10 replicas; with 2 replicas the SE itself is too uncertain to rely on:
+    318 SE).
     """
     def finite(x):
         return x is not None and bool(np.isfinite(x))
 
-    if not (finite(tail) and finite(msd)) or remainder is None or remainder != remainder:
+    if not (finite(tail) and finite(msd)) or remainder is None or np.isnan(remainder):
         return False
     significant = tail > min(SERIES_TAIL_LARGE, 10.0 * SERIES_TAIL_TOLERANCE * abs(msd))
     if not significant and finite(tail_se) and replicas is not None and replicas >= 2:

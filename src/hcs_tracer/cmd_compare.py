@@ -18,14 +18,13 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import textwrap
 import warnings
 from dataclasses import replace
 from pathlib import Path
 
 from .cli import UsageError
 from .point_options import add_point_arguments, add_run_arguments, check_point_and_run
-from .report import COMMON_ROWS, plus_minus, series_note
+from .report import COMMON_ROWS, plus_minus, series_note, wrapped
 
 HELP = "theory vs DSMC vs EDMD side by side: c_{k+1}/c_k, MSD, velocity ratios, z = (EDMD-DSMC)/SE"
 
@@ -367,14 +366,14 @@ def format_comparison(out: dict) -> str:
                      f"{_signed(r['z'], '.2f'):>7}  {_signed(diff, '.4f'):>11}")
     lines.append("")
     for note in out["warnings"]:
-        lines += _wrapped("WARNING: " + note)
-    lines += _wrapped("z = (EDMD - DSMC)/sqrt(SE_DSMC^2 + SE_EDMD^2), SE = jackknife over "
+        lines += wrapped("WARNING: " + note)
+    lines += wrapped("z = (EDMD - DSMC)/sqrt(SE_DSMC^2 + SE_EDMD^2), SE = jackknife over "
                       "replicas; '—': no closed form for that quantity, or no SE.")
     if edmd is not None:
         from edmd import carnahan_starling_chi
 
         chi = float(carnahan_starling_chi(edmd["packing_fraction"]))
-        lines += _wrapped(
+        lines += wrapped(
             f"Density: EDMD is a real gas at n sigma^3 = {edmd['density']:g} (packing fraction "
             f"{edmd['packing_fraction']:.4f}, Carnahan-Starling chi = {chi:.4f}); DSMC solves the "
             "Boltzmann equation, the n -> 0 limit. Their difference has an O(n) part (Enskog "
@@ -382,7 +381,7 @@ def format_comparison(out: dict) -> str:
             "+0.0067 at 0.05, docs/speed_accuracy.md), so a |z| beyond 2 with small SEs need not "
             "be an error. validation/edmd_vs_dsmc.py runs several densities and extrapolates "
             "EDMD to n = 0.")
-    lines += _wrapped(
+    lines += wrapped(
         "Theory: Omega is the paper's closed form (Eq. Omegafinal: Maxwellian gas and tracer, "
         "<omega> from Eq. omegral, <v1>/<v2> estimated by Eq. vpvA), an approximation, not "
         "exact. It predicts c_{k+1}/c_k = Omega for every k (a geometric series, Eq. rbrkok) "
@@ -392,12 +391,6 @@ def format_comparison(out: dict) -> str:
         "The measured MSD per collision is "
         f"sum_(k<={par['max_lag']}) c_k.")
     return "\n".join(lines)
-
-
-def _wrapped(text, width=100):
-    # no breaks at hyphens: an option such as --max-lag stays in one piece
-    return textwrap.wrap(text, width=width, initial_indent="  ", subsequent_indent="    ",
-                         break_on_hyphens=False)
 
 
 def plot_collisional_series(out: dict, path) -> None:

@@ -7,7 +7,6 @@ measured c_{k+1}/c_k next to the paper's values and Omega.
 
 from __future__ import annotations
 
-
 import numpy as np
 
 import theory

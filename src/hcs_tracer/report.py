@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import textwrap
 
-__all__ = ["plus_minus", "format_summary", "series_note", "COMMON_ROWS"]
+__all__ = ["plus_minus", "format_summary", "series_note", "wrapped", "COMMON_ROWS"]
 
 # (label, summary key, key of the theory record to print beside it or None)
 COMMON_ROWS = (
@@ -59,10 +59,16 @@ def format_summary(out: dict, header: list[str], extra_rows=(), footer: list[str
     lines.append("")
     note = series_note(out)
     if note:
-        lines += textwrap.wrap("warning: " + note, 100, initial_indent="  ",
-                               subsequent_indent="    ", break_on_hyphens=False) + [""]
+        lines += wrapped("warning: " + note) + [""]
     lines.extend(footer)
     return "\n".join(lines)
+
+
+def wrapped(text, width=100) -> list[str]:
+    """A note as indented lines of at most ``width`` characters."""
+    # no breaks at hyphens: an option such as --max-lag stays in one piece
+    return textwrap.wrap(text, width=width, initial_indent="  ", subsequent_indent="    ",
+                         break_on_hyphens=False)
 
 
 def series_note(out: dict, who: str = "") -> str:
