@@ -10,6 +10,8 @@ import pytest
 
 from hcs_tracer.cli import build_parser, main
 
+import strict_json
+
 # Tiny runs (a few seconds each, one process): DSMC with 2 replicas, EDMD with
 # 500 spheres at n sigma^3 = 0.05 (L = 0.25 L_c), K = 8.
 SMALL = ["--alpha", "0.8", "--tracer-collisions", "1e5", "--replicas", "2", "--max-lag", "8",
@@ -37,7 +39,7 @@ def _json(argv):
     status, out, err = _run([*argv, "--json"])
     assert status == 0, err
     # strict JSON: NaN or Infinity would make this raise
-    return json.loads(out, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    return strict_json.loads(out)
 
 
 @pytest.fixture(scope="module")

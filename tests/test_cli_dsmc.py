@@ -1,12 +1,13 @@
 """`hcs-tracer dsmc` and `hcs-tracer inspect`: JSON keys, exit codes, run files, reproducibility."""
 
-import json
 import subprocess
 import sys
 
 import pytest
 
 from hcs_tracer.cli import main
+
+import strict_json
 
 SMALL = ["--alpha", "0.8", "--tracer-collisions", "60000", "--replicas", "2", "--gas-particles",
          "500", "--tracers", "200", "--max-lag", "8", "--msd-max-collisions", "16", "--quiet"]
@@ -21,7 +22,7 @@ REQUIRED_KEYS = ("method", "alpha", "alpha0", "mass_ratio", "size_ratio", "seed"
 
 def _json(capsys, argv):
     assert main(argv) == 0
-    return json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"not valid JSON: {c}"))
+    return strict_json.loads(capsys.readouterr().out)
 
 
 def test_json_has_the_contract_keys(capsys):

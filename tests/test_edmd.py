@@ -8,7 +8,6 @@ theory (NOTES.md); energy conservation; hand-built configurations.
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -18,6 +17,8 @@ import theory
 from edmd import (ClusteringWarning, EDMDParameters, EDMDSimulation, InelasticCollapseError,
                   carnahan_starling_chi, simulate)
 from edmd import _kernels as K
+
+import strict_json
 
 
 def _elastic(phi, particles, collisions, seed=11):
@@ -419,7 +420,7 @@ def test_cli_json_keys_and_bad_input(capsys):
                "--tracer-collisions", "4000", "--replicas", "2", "--workers", "1",
                "--transient", "1", "--seed", "5", "--json", "--quiet"])
     assert rc == 0
-    out = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"not valid JSON: {c}"))
+    out = strict_json.loads(capsys.readouterr().out)
     for key in ("method", "alpha", "alpha0", "mass_ratio", "size_ratio", "seed", "replicas",
                 "tracer_collisions", "c", "c_se", "ratios", "ratios_se", "msd_per_collision",
                 "msd_per_collision_se", "mean_free_path", "mean_square_free_path", "kappa",

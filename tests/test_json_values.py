@@ -8,6 +8,8 @@ import pytest
 
 from analysis.json_values import attribute_text, json_text, jsonable
 
+import strict_json
+
 
 def test_strict_json_has_null_for_non_finite_and_plain_python_types():
     obj = {"a": np.array([1.0, np.nan, np.inf]), "n": np.int32(7), "b": np.bool_(True),
@@ -18,7 +20,7 @@ def test_strict_json_has_null_for_non_finite_and_plain_python_types():
     assert type(plain["n"]) is int and type(plain["b"]) is bool
     text = json_text(obj)
     # a strict parser (no NaN/Infinity constants) reads it back
-    back = json.loads(text, parse_constant=lambda c: pytest.fail(f"not valid JSON: {c}"))
+    back = strict_json.loads(text)
     assert back == plain
 
 

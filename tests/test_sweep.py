@@ -7,6 +7,8 @@ import pytest
 
 from hcs_tracer.cli import main
 
+import strict_json
+
 # the tiny DSMC point of test_cli_dsmc.py, at two alphas
 OPTIONS = dict(tracer_collisions=60000, replicas=2, seed=3, gas_particles=500, tracers=200,
                max_lag=8, msd_max_collisions=16)
@@ -37,7 +39,7 @@ def run_json(capsys, argv):
     code = main(argv)
     captured = capsys.readouterr()
     assert code == 0, captured.err
-    return json.loads(captured.out, parse_constant=lambda c: pytest.fail(f"not valid JSON: {c}"))
+    return strict_json.loads(captured.out)
 
 
 @pytest.fixture

@@ -17,7 +17,7 @@ from . import estimators as est
 from .accumulator import TracerAccumulator
 from .json_values import jsonable
 
-__all__ = ["ReplicaEnsemble"]
+__all__ = ["ReplicaEnsemble", "run_summary"]
 
 # Keys of to_dict() that carry an estimate and its "_se" (API_CONTRACTS.md), in order.
 _REPORTED = ("c", "ratios", "msd_per_collision", "mean_free_path", "mean_square_free_path",
@@ -114,3 +114,25 @@ class ReplicaEnsemble:
 
     def __repr__(self):
         return f"ReplicaEnsemble(replicas={self.replicas}, scalars={self.scalar_names})"
+
+
+def run_summary(method: str, params, ensemble_dict: dict, *, seed: int,
+                tracer_collisions_requested: int, units: dict, leave_out=()) -> dict:
+    """The keys that open every simulator's ``--json`` object (docs/contracts.md), then the
+    estimates of ``ensemble_dict`` (:meth:`ReplicaEnsemble.to_dict`), in its order.
+
+    ``params`` is the simulator's parameter dataclass (``alpha``, ``alpha0``, ``mass_ratio``,
+    ``size_ratio``, ``to_dict()``).  Keys named in ``leave_out`` (and their ``_se``) are
+    per-replica scalars that are not averaged; the simulator reports them its own way.
+    """
+    out = {"method": method, "alpha": params.alpha, "alpha0": params.alpha0,
+           "mass_ratio": params.mass_ratio, "size_ratio": params.size_ratio,
+           "seed": int(seed), "replicas": ensemble_dict["replicas"],
+           "tracer_collisions": ensemble_dict["tracer_collisions"],
+           "tracer_collisions_requested": int(tracer_collisions_requested),
+           "parameters": params.to_dict(), "units": units}
+    for key, value in ensemble_dict.items():
+        if key in leave_out or (key.endswith("_se") and key[:-3] in leave_out):
+            continue
+        out.setdefault(key, value)
+    return out

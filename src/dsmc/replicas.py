@@ -17,6 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from analysis import ReplicaEnsemble
+from analysis.ensemble import run_summary
 
 from .simulation import UNITS, DSMCParameters, simulate
 
@@ -102,21 +103,8 @@ def summarise(params: DSMCParameters, accs, scalars, *, seed, wall_seconds,
                      + s["equilibration_gas_collisions"] + s["equilibration_tracer_collisions"]
                      for s in scalars)
     core_seconds = sum(s["replica_wall_seconds"] for s in scalars)
-    out = {
-        "method": "dsmc",
-        "alpha": params.alpha, "alpha0": params.alpha0,
-        "mass_ratio": params.mass_ratio, "size_ratio": params.size_ratio,
-        "seed": int(seed),
-        "replicas": d["replicas"],
-        "tracer_collisions": d["tracer_collisions"],
-        "tracer_collisions_requested": int(tracer_collisions_requested),
-        "parameters": params.to_dict(),
-        "units": UNITS,
-    }
-    for key, value in d.items():
-        if key in ("replicas", "tracer_collisions"):
-            continue
-        out.setdefault(key, value)
+    out = run_summary("dsmc", params, d, seed=seed,
+                      tracer_collisions_requested=tracer_collisions_requested, units=UNITS)
     out["wall_seconds"] = float(wall_seconds)
     out["core_seconds"] = float(core_seconds)
     out["collisions_per_second"] = float(total_coll / core_seconds) if core_seconds > 0 else None

@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from analysis import ReplicaEnsemble
+from analysis.ensemble import run_summary
 
 from .simulation import UNITS, EDMDParameters, EDMDResult, simulate
 
@@ -105,18 +106,12 @@ def summarise(params: EDMDParameters, ensemble: ReplicaEnsemble, results, seed: 
     d = ensemble.to_dict()
     scal = [r.scalars for r in results]
     ell = p.mean_free_path
-    out = {"method": "edmd", "alpha": p.alpha, "alpha0": p.alpha0, "mass_ratio": p.mass_ratio,
-           "size_ratio": p.size_ratio, "seed": int(seed), "replicas": d["replicas"],
-           "tracer_collisions": d["tracer_collisions"],
-           "tracer_collisions_requested": int(tracer_collisions_requested
-                                              if tracer_collisions_requested is not None
-                                              else p.tracer_collisions * len(results)),
-           "parameters": p.to_dict(), "units": dict(UNITS, summary_length="ell = 1/(sqrt2 pi n "
-                                                     "sigma^2) for mean_free_path(s)")}
-    for key, value in d.items():
-        if key in _NOT_AVERAGED or (key.endswith("_se") and key[:-3] in _NOT_AVERAGED):
-            continue
-        out.setdefault(key, value)
+    if tracer_collisions_requested is None:
+        tracer_collisions_requested = p.tracer_collisions * len(results)
+    units = dict(UNITS, summary_length="ell = 1/(sqrt2 pi n sigma^2) for mean_free_path(s)")
+    out = run_summary("edmd", p, d, seed=seed,
+                      tracer_collisions_requested=tracer_collisions_requested, units=units,
+                      leave_out=_NOT_AVERAGED)
     for key, power in (("mean_free_path", 1), ("mean_square_free_path", 2)):
         out[key + "_sigma"] = out.get(key)
         out[key + "_sigma_se"] = out.get(key + "_se")
