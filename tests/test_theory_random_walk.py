@@ -96,3 +96,42 @@ def test_msd_time_scales_and_regimes():
     assert theory.msd_regime(2 * sc["t_zeta"], *p) == "subdiffusive"
     assert theory.msd_regime(10.0, 0.5, 0.5, 6.0, 0.5) == "undefined"
     assert set(theory.msd_regime(np.geomspace(1e-2, 1e6, 50), 0.8, 0.8, 1, 1)) <= set(theory.MSD_REGIMES)
+
+
+def test_series_length_is_the_first_term_below_tolerance():
+    # exact powers: 0.5^10 = 1/1024 <= 1e-3 < 0.5^9 = 1/512
+    assert theory.series_length(0.5, 1e-3) == 10
+    assert theory.series_length(0.9, 0.5) == 7        # 0.9^7 = 0.478 <= 0.5 < 0.9^6 = 0.531
+    # the defining inequalities, Omega^n <= tol < Omega^(n-1), on random points
+    rng = np.random.default_rng(7)
+    omega = rng.uniform(0.01, 0.999, 2000)
+    tol = 10.0 ** rng.uniform(-9, -1, 2000)
+    n = theory.series_length(omega, tol)
+    assert (omega ** n <= tol * (1 + 1e-12)).all() and (omega ** (n - 1) > tol * (1 - 1e-12)).all()
+    # Omega >= 1: the series does not decay; Omega = 0: nothing beyond c_1
+    np.testing.assert_array_equal(theory.series_length([1.0, 1.3, 0.0], 1e-4), [np.inf, np.inf, 0.0])
+    for bad in (0.0, 1.0, -1e-3):
+        with pytest.raises(ValueError, match="tolerance"):
+            theory.series_length(0.5, bad)
+    with pytest.raises(ValueError, match="omega"):
+        theory.series_length(-0.2, 1e-3)
+    with pytest.raises(ValueError, match="NaN"):
+        theory.series_length(np.nan, 1e-3)
+
+
+def test_default_max_lags_follow_their_tolerances():
+    import dsmc
+    import edmd
+
+    # (alpha, alpha0, m0/m, sigma0/sigma) = (0.8, 0.8, 1, 1): Omega = 0.494 (module doctest)
+    omega = float(theory.perseverance(0.8, 0.8, 1.0, 1.0))
+    k = dsmc.default_max_lag(0.8, 0.8, 1.0, 1.0)
+    assert omega ** (k - 1) <= 10 ** -7.5 < omega ** (k - 2)
+    k = edmd.default_max_lag(0.8, 0.8, 1.0, 1.0)
+    assert k == 16 and omega ** 16 < 1e-4              # 14 terms would do: clipped up to 16
+    # a point where Omega > 1 (the series diverges): the largest K of each
+    assert theory.perseverance(0.5, 0.5, 6.0, 0.5) > 1
+    assert dsmc.default_max_lag(0.5, 0.5, 6.0, 0.5) == 192
+    assert edmd.default_max_lag(0.5, 0.5, 6.0, 0.5) == 64
+    with pytest.raises(ValueError, match="alpha"):
+        dsmc.default_max_lag(1.5, 0.8, 1.0, 1.0)

@@ -11,11 +11,11 @@ imports nothing from ``hcs_tracer``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 
 import numpy as np
 
+import theory
 from analysis import ReplicaEnsemble
 from analysis.ensemble import run_summary
 
@@ -27,19 +27,14 @@ __all__ = ["point_parameters", "plan", "ReplicaTask", "counted_collisions", "sum
 # Largest number of tracers per replica chosen automatically.  10^5 fits in
 # well under 2 GB with K = 192 (the accumulator holds ~7 kB per tracer).
 MAX_AUTO_TRACERS = 50_000
+DSMC_LAG_TOLERANCE = 10.0 ** -7.5   # (1e-5)^1.5: Omega^(K-1) < 1e-5 with K - 1 made 1.5x longer
 
 
 def default_max_lag(alpha, alpha0, mass_ratio, size_ratio) -> int:
-    """K such that Omega^(K-1) < 1e-5 with a 1.5x margin (c_k ~ Omega^(k-1), Eq. rbrkok), 16..192."""
-    try:
-        import theory
-        omega = float(theory.perseverance(alpha, alpha0, mass_ratio, size_ratio))
-    except Exception:  # theory unavailable or outside its domain: the analysis default
-        return 192
-    if not (math.isfinite(omega) and 0.0 < omega < 1.0):
-        return 192
-    k = int(math.ceil(1.5 * math.log(1e-5) / math.log(omega))) + 1
-    return int(min(192, max(16, k)))
+    """K such that Omega^(K-1) < 1e-5 with a 1.5x margin in K - 1, i.e. Omega^(K-1) <= 1e-7.5
+    (c_k ~ Omega^(k-1), Eq. rbrkok; theory Omega), clipped to 16..192 (192 where Omega >= 1)."""
+    omega = float(theory.perseverance(alpha, alpha0, mass_ratio, size_ratio))
+    return int(min(192, max(16, theory.series_length(omega, DSMC_LAG_TOLERANCE) + 1)))
 
 
 def plan(params: DSMCParameters, tracer_collisions: int, replicas: int, *,
@@ -114,7 +109,6 @@ def summarise(params: DSMCParameters, accs, scalars, *, seed, wall_seconds,
                                              + s["equilibration_tracer_collisions"]
                                              for s in scalars))
     if theory_record is None:
-        import theory
         theory_record = theory.summary(params.alpha, params.alpha0, params.mass_ratio,
                                        params.size_ratio)
     out["theory"] = theory_record

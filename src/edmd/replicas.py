@@ -28,13 +28,12 @@ STABLE_BOX_FRACTION = 0.6
 
 
 def default_max_lag(alpha, alpha0, mass_ratio, size_ratio) -> int:
-    """K with Omega^K < 1e-4 (theory Omega), clipped to 16..64 (memory: every particle may be a tracer)."""
+    """K with Omega^K <= 1e-4 (theory Omega), clipped to 16..64 (64 where Omega >= 1): fewer lags
+    than DSMC's, as every particle may be a tracer and each one keeps K lag sums."""
     import theory
 
     omega = float(theory.perseverance(alpha, alpha0, mass_ratio, size_ratio))
-    if not (0 < omega < 1):
-        return 64
-    return int(min(64, max(16, math.ceil(math.log(1e-4) / math.log(omega)))))
+    return int(min(64, max(16, theory.series_length(omega, 1e-4))))
 
 
 def particles_for_box_fraction(alpha, density, box_fraction, max_particles, min_particles):

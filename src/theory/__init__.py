@@ -60,6 +60,7 @@ from .random_walk import (
     msd_time_scales,
     persistence_collisions,
     series_converges,
+    series_length,
 )
 from .sonine import (
     diffusion_sonine1,
@@ -86,8 +87,8 @@ __all__ = [
     "mean_persistence_ratio_elastic", "velocity_ratio", "velocity_ratio_lrr", "velocity_ratio_rrr",
     "perseverance", "perseverance_lrr", "perseverance_rrr",
     # random walk (Secs. III, IV)
-    "series_converges", "persistence_collisions", "collisional_series", "msd_per_collision",
-    "msd_after_collisions", "msd_per_collision_finite", "msd_all_time", "msd_time_scales",
+    "series_converges", "persistence_collisions", "series_length", "collisional_series",
+    "msd_per_collision", "msd_after_collisions", "msd_per_collision_finite", "msd_all_time", "msd_time_scales",
     "msd_regime", "MSD_REGIMES",
     # kinetic theory (Sec. VI, App. C)
     "sonine_frequencies", "diffusion_sonine1", "diffusion_sonine2", "sonine_correction",

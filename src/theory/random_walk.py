@@ -20,6 +20,7 @@ from .persistence import perseverance
 __all__ = [
     "series_converges",
     "persistence_collisions",
+    "series_length",
     "collisional_series",
     "msd_per_collision",
     "msd_after_collisions",
@@ -54,6 +55,26 @@ def persistence_collisions(omega):
     with np.errstate(divide="ignore", invalid="ignore"):
         n = -1.0 / np.log(np.where(ok, w, 0.5))
     return scalar_or_array(np.where(ok, n, np.nan))
+
+
+def series_length(omega, tolerance):
+    """Smallest n >= 0 with Omega^n <= tolerance: how many terms c_k ~ Omega^(k-1) (Eq. rbrkok)
+    it takes for the collisional series to decay by ``tolerance``, n = ceil(ln(tolerance) / ln Omega)
+    (= ceil(-ln(tolerance) n~), Eq. tilden).
+
+    ``tolerance`` in (0, 1).  0 at Omega = 0; inf where Omega >= 1 (the series does not decay).
+    Negative Omega raise (c_k would alternate in sign; |Omega| decides, which is not what is meant).
+    """
+    w = _omega(omega)
+    tol = np.asarray(tolerance, dtype=float)
+    if not ((tol > 0.0) & (tol < 1.0)).all():
+        raise ValueError(f"tolerance must be in (0, 1); got {tolerance!r}")
+    if (w < 0.0).any():
+        raise ValueError(f"omega (perseverance) must be >= 0; got {omega!r}")
+    decays = w < 1.0
+    with np.errstate(divide="ignore"):
+        n = np.ceil(np.log(tol) / np.log(np.where(decays, w, 0.5)))
+    return scalar_or_array(np.where(decays, np.where(w > 0.0, n, 0.0), np.inf))
 
 
 def collisional_series(k, omega):
