@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/bench_analysis.py            # K=64, 1e4 tracers, 1e7 events
     .venv/bin/python benchmarks/bench_analysis.py --quick    # smaller, for a smoke run
     .venv/bin/python benchmarks/bench_analysis.py --repeat 3 # keep the fastest of 3 runs a case
+    .venv/bin/python benchmarks/bench_analysis.py --tracers 200 2000 10000   # rate vs state size
 
 Synthetic events: every row picks a tracer at random (as a simulator's
 collisions do), Gaussian free paths, exponential free times, random velocities.
@@ -121,9 +122,22 @@ def main(argv=None):
     p.add_argument("--no-save", action="store_true", help="do not append to results/analysis.json")
     p.add_argument("--repeat", type=int, default=1,
                    help="run every case this many times and keep the fastest (shared machine)")
+    p.add_argument("--tracers", type=int, nargs="+", metavar="N",
+                   help="instead of the standard cases: the issue's case (K = 64, N_max = 64, "
+                        "chunks of 1e5) at each of these tracer counts, to see where the state "
+                        "leaves the caches")
     args = p.parse_args(argv)
+    if args.repeat < 1:
+        p.error("--repeat must be >= 1")
+    if args.tracers and min(args.tracers) < 1:
+        p.error("--tracers must be >= 1")
     n = 10**6 if args.quick else 10**7
     cases = [
+        # >= 1000 rows per tracer (--quick: 100): ~8 super-blocks each, as at 10^4 tracers
+        dict(n_tracers=t, max_lag=64, msd_max=64, n_events=max(n, (100 if args.quick else 1000) * t),
+             chunk=10**5)
+        for t in args.tracers
+    ] if args.tracers else [
         # the figure: K = 64, 1e4 tracers, ~1e7 events
         dict(n_tracers=10**4, max_lag=64, msd_max=64, n_events=n, chunk=10**6),
         dict(n_tracers=10**4, max_lag=64, msd_max=64, n_events=n, chunk=10**5),
