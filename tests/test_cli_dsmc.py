@@ -114,3 +114,20 @@ def test_console_script_runs():
     r = subprocess.run([sys.executable, "-m", "hcs_tracer.cli", "dsmc", "--help"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "--tracer-collisions" in r.stdout
+
+
+def test_parameter_messages_say_the_options():
+    from hcs_tracer.cli import in_option_names
+
+    fields = ("tracers", "max_lag", "msd_max_collisions", "tracer_collisions", "dt")
+    msg = ("tracer_collisions=500 is too few for K=26 (max_lag) and msd_max_collisions=52: with "
+           "2 replicas x 200 tracers; raise --tracer-collisions or lower --max-lag / --tracers")
+    assert in_option_names(msg, fields) == (
+        "--tracer-collisions=500 is too few for K=26 (--max-lag) and --msd-max-collisions=52: with "
+        "2 replicas x 200 tracers; raise --tracer-collisions or lower --max-lag / --tracers")
+    # a leading plain name is the field; inside the text it is a word
+    assert in_option_names("tracers must be >= 1; got 0 tracers", fields) == \
+        "--tracers must be >= 1; got 0 tracers"
+    assert in_option_names("dt (time step) must be >= 0", fields) == "--dt (time step) must be >= 0"
+    # parts of longer names are not names
+    assert in_option_names("my_max_lag and max_lags stay", fields) == "my_max_lag and max_lags stay"

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 # Sub-commands in the order ``--help`` lists them.  A module that is not
@@ -21,6 +22,24 @@ SUBCOMMANDS = ("theory", "dsmc", "edmd", "compare", "sweep", "inspect", "demo")
 
 class UsageError(ValueError):
     """Bad command-line input: reported in one line, exit status 2."""
+
+
+def in_option_names(message: str, fields) -> str:
+    """A parameter dataclass's message in the command line's words: ``fields`` (dataclass field
+    names, each the option ``--field-name``) become their options where they lead the message or
+    contain an underscore (``max_lag`` -> ``--max-lag``).  A plain word such as ``tracers`` is
+    left alone inside the text, where it is prose ("2 replicas x 200 tracers")."""
+    def option(m):
+        return "--" + m.group(0).replace("_", "-")
+
+    names = sorted(fields, key=len, reverse=True)   # longest first: msd_max_collisions, not max
+    joined = "|".join(map(re.escape, names))
+    message = re.sub(rf"^({joined})\b", option, message)
+    underscored = "|".join(re.escape(n) for n in names if "_" in n)
+    if underscored:
+        # not after "-" (already an option) or a letter / "_" (part of a longer name)
+        message = re.sub(rf"(?<![-\w])({underscored})\b", option, message)
+    return message
 
 
 class _Parser(argparse.ArgumentParser):

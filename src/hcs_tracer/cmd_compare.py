@@ -122,8 +122,10 @@ def check_dsmc(args, max_lag) -> int:
     try:
         _, total, _ = cmd_dsmc.build_parameters(dsmc_args)
     except UsageError as exc:
-        # compare has no --tracers (DSMC's default tracer count is used): do not offer it
-        raise UsageError(str(exc).replace(" / --tracers", "")) from None
+        # compare has no --tracers or --msd-max-collisions (DSMC's defaults are used): do not
+        # name them as options
+        msg = str(exc).replace(" / --tracers", "").replace("--msd-max-collisions=", "MSD window N_max=")
+        raise UsageError(msg) from None
     return total
 
 

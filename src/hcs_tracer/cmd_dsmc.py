@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sys
 
-from .cli import UsageError
+from .cli import UsageError, in_option_names
 from .point_options import add_point_arguments, add_run_arguments, check_point_and_run, parse_count
 
 HELP = "DSMC of the HCS with tracer particles: c_k, ratios, MSD, T0/T, a2 with standard errors"
@@ -68,14 +68,7 @@ def build_parameters(args):
         params = point_parameters(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
                                   tracer_collisions=total, replicas=args.replicas, **options)
     except ValueError as exc:
-        msg = str(exc)
-        if "tracer_collisions" in msg:
-            msg = msg.replace("tracer_collisions=", "--tracer-collisions=")
-        # a DSMCParameters message starts with the field's name: say the option instead
-        field = msg.split(" ", 1)[0].rstrip(":=")
-        if field in OPTIONS:
-            msg = "--" + field.replace("_", "-") + msg[len(field):]
-        raise UsageError(msg) from None
+        raise UsageError(in_option_names(str(exc), (*OPTIONS, "tracer_collisions"))) from None
     return params, total, options
 
 

@@ -14,7 +14,7 @@ import math
 import sys
 import warnings
 
-from .cli import UsageError
+from .cli import UsageError, in_option_names
 from .point_options import add_point_arguments, add_run_arguments, check_point_and_run, parse_count
 
 HELP = "event-driven MD of the HCS with tracers: the DSMC measures from a different dynamics"
@@ -64,6 +64,11 @@ def add_parser(subparsers):
     return p
 
 
+# EDMDParameters fields that are options of the same name: their messages name the option
+OPTION_FIELDS = ("particles", "density", "tracer_fraction", "tracer_collisions", "transient",
+                 "cell_size", "rescale_fraction", "tc", "max_lag", "msd_max_collisions")
+
+
 def build_parameters(args):
     """EDMDParameters from parsed arguments (ValueError names the option)."""
     from edmd import EDMDParameters, default_max_lag
@@ -87,10 +92,6 @@ def build_parameters(args):
     msd = args.msd_max_collisions if args.msd_max_collisions is not None else 2 * max_lag
     if msd < 1:
         raise UsageError(f"--msd-max-collisions must be >= 1; got {msd}")
-    names = {"particles": "--particles", "density": "--density", "tracer_fraction":
-             "--tracer-fraction", "tracer_collisions": "--tracer-collisions", "transient":
-             "--transient", "cell_size": "--cell-size", "rescale_fraction": "--rescale-fraction",
-             "tc": "--tc", "max_lag": "--max-lag", "msd_max_collisions": "--msd-max-collisions"}
     try:
         params = EDMDParameters(
             alpha=args.alpha, alpha0=alpha0, mass_ratio=args.mass_ratio,
@@ -100,11 +101,7 @@ def build_parameters(args):
             rescale_fraction=args.rescale_fraction, tc=args.tc,
             allow_unstable=args.allow_unstable, max_lag=max_lag, msd_max_collisions=msd)
     except ValueError as exc:
-        msg = str(exc)
-        for field, opt in names.items():
-            if msg.startswith(field + " "):
-                msg = opt + msg[len(field):]
-        raise UsageError(msg) from None
+        raise UsageError(in_option_names(str(exc), OPTION_FIELDS)) from None
     if params.collisions_per_tracer < 1:
         raise UsageError(f"--tracer-collisions {total} over {args.replicas} replicas gives less than "
                          f"one collision per tracer ({params.n_tracers} tracers per replica): ask "
