@@ -134,8 +134,8 @@ def main(argv=None):
     n = 10**6 if args.quick else 10**7
     cases = [
         # >= 1000 rows per tracer (--quick: 100): ~8 super-blocks each, as at 10^4 tracers
-        dict(n_tracers=t, max_lag=64, msd_max=64, n_events=max(n, (100 if args.quick else 1000) * t),
-             chunk=10**5)
+        dict(n_tracers=t, max_lag=64, msd_max=64, chunk=10**5,
+             n_events=max(n, (100 if args.quick else 1000) * t))
         for t in args.tracers
     ] if args.tracers else [
         # the figure: K = 64, 1e4 tracers, ~1e7 events

@@ -124,7 +124,8 @@ def check_dsmc(args, max_lag) -> int:
     except UsageError as exc:
         # compare has no --tracers or --msd-max-collisions (DSMC's defaults are used): do not
         # name them as options
-        msg = str(exc).replace(" / --tracers", "").replace("--msd-max-collisions=", "MSD window N_max=")
+        msg = str(exc).replace(" / --tracers", "")
+        msg = msg.replace("--msd-max-collisions=", "MSD window N_max=")
         raise UsageError(msg) from None
     return total
 
