@@ -61,7 +61,8 @@ def plan(params: DSMCParameters, tracer_collisions: int, replicas: int, *,
         raise ValueError(
             f"tracer_collisions={tracer_collisions} is too few for K={params.max_lag} "
             f"(max_lag) and msd_max_collisions={params.msd_max_collisions}: with {replicas} "
-            f"replicas x {params.tracers} tracers every tracer needs > {span - 1} counted "
+            f"replicas x {params.tracers} tracer{'s' if params.tracers != 1 else ''} every "
+            f"tracer needs > {span - 1} counted "
             f"collisions, i.e. tracer_collisions >= {need}; raise --tracer-collisions or lower "
             f"--max-lag / --tracers / --replicas")
     return params
