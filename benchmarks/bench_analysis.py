@@ -121,7 +121,8 @@ def main(argv=None):
     p.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
     p.add_argument("--no-save", action="store_true", help="do not append to results/analysis.json")
     p.add_argument("--repeat", type=int, default=1,
-                   help="run every case this many times and keep the fastest (shared machine)")
+                   help="run every case this many times, in rounds over the cases, and keep "
+                        "the fastest (shared machine)")
     p.add_argument("--tracers", type=int, nargs="+", metavar="N",
                    help="instead of the standard cases: the issue's case (K = 64, N_max = 64, "
                         "chunks of 1e5) at each of these tracer counts, to see where the state "
@@ -150,8 +151,13 @@ def main(argv=None):
     ]
     load = os.getloadavg()
     rows = []
-    for case in cases:
-        runs = [run(**case) for _ in range(args.repeat)]
+    # repeats in rounds over all cases, not back to back: a slow minute of the host then costs
+    # each case one run, not all the runs of one case
+    all_runs = [[] for _ in cases]
+    for _ in range(args.repeat):
+        for runs, case in zip(all_runs, cases):
+            runs.append(run(**case))
+    for runs in all_runs:
         r = max(runs, key=lambda x: x["events_per_cpu_second"])
         r["repeats"] = args.repeat
         r["events_per_cpu_second_all"] = [x["events_per_cpu_second"] for x in runs]
