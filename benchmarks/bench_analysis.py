@@ -154,9 +154,13 @@ def main(argv=None):
     # repeats in rounds over all cases, not back to back: a slow minute of the host then costs
     # each case one run, not all the runs of one case
     all_runs = [[] for _ in cases]
-    for _ in range(args.repeat):
+    for r in range(args.repeat):
         for runs, case in zip(all_runs, cases):
             runs.append(run(**case))
+            print(f"  round {r + 1}/{args.repeat}: {case['n_tracers']} tracers, K = "
+                  f"{case['max_lag']}, chunk {case['chunk']}: "
+                  f"{runs[-1]['events_per_cpu_second'] / 1e6:.2f} M events/CPU-s",
+                  file=sys.stderr, flush=True)
     for runs in all_runs:
         r = max(runs, key=lambda x: x["events_per_cpu_second"])
         r["repeats"] = args.repeat

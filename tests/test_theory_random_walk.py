@@ -128,7 +128,8 @@ def test_default_max_lags_follow_their_tolerances():
     k = dsmc.default_max_lag(0.8, 0.8, 1.0, 1.0)
     assert omega ** (k - 1) <= 10 ** -7.5 < omega ** (k - 2)
     k = edmd.default_max_lag(0.8, 0.8, 1.0, 1.0)
-    assert k == 16 and omega ** 16 < 1e-4              # 14 terms would do: clipped up to 16
+    # 0.494^14 = 5.2e-5 <= 1e-4 < 0.494^13 = 1.05e-4: 14 terms would do, clipped up to 16
+    assert theory.series_length(omega, 1e-4) == 14 and k == 16
     # a point where Omega > 1 (the series diverges): the largest K of each
     assert theory.perseverance(0.5, 0.5, 6.0, 0.5) > 1
     assert dsmc.default_max_lag(0.5, 0.5, 6.0, 0.5) == 192

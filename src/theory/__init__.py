@@ -88,8 +88,8 @@ __all__ = [
     "perseverance", "perseverance_lrr", "perseverance_rrr",
     # random walk (Secs. III, IV)
     "series_converges", "persistence_collisions", "series_length", "collisional_series",
-    "msd_per_collision", "msd_after_collisions", "msd_per_collision_finite", "msd_all_time", "msd_time_scales",
-    "msd_regime", "MSD_REGIMES",
+    "msd_per_collision", "msd_after_collisions", "msd_per_collision_finite", "msd_all_time",
+    "msd_time_scales", "msd_regime", "MSD_REGIMES",
     # kinetic theory (Sec. VI, App. C)
     "sonine_frequencies", "diffusion_sonine1", "diffusion_sonine2", "sonine_correction",
     "tracer_diffusion_coefficient", "effective_free_path_sonine", "effective_free_path_random_walk",

@@ -72,9 +72,9 @@ def series_length(omega, tolerance):
     if (w < 0.0).any():
         raise ValueError(f"omega (perseverance) must be >= 0; got {omega!r}")
     decays = w < 1.0
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore"):   # ln 0 = -inf: n = ceil(ln(tol) / -inf) = 0 at Omega = 0
         n = np.ceil(np.log(tol) / np.log(np.where(decays, w, 0.5)))
-    return scalar_or_array(np.where(decays, np.where(w > 0.0, n, 0.0), np.inf))
+    return scalar_or_array(np.where(decays, n, np.inf))
 
 
 def collisional_series(k, omega):
