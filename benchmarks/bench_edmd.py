@@ -33,20 +33,20 @@ import numpy as np
 from scipy.optimize import brentq
 
 from edmd import EDMDParameters, EDMDSimulation
-from edmd import _kernels as K
+from edmd import _layout as S
 
 RESULTS = Path(__file__).resolve().parent / "results" / "edmd.json"
 
 
 def measure(n, particles, alpha, collisions, cell_size=None, seed=1):
-    p = EDMDParameters(alpha=alpha, alpha0=alpha, particles=particles, density=n,
+    p = EDMDParameters(alpha=alpha, alpha0=alpha, gas_particles=particles, density=n,
                        tracer_collisions=1, cell_size=cell_size)
     sim = EDMDSimulation(p, seed)
     sim.advance(collisions=particles // 2)
     st = sim.state
     c0, e0 = sim.collisions, sim.events
-    x0 = int(st.counters[K.C_CROSS])
-    f0 = int(st.counters[K.C_FULL_SCANS])
+    x0 = int(st.counters[S.C_CROSS])
+    f0 = int(st.counters[S.C_FULL_SCANS])
     t0, cpu0 = time.perf_counter(), time.process_time()
     sim.advance(collisions=c0 + collisions)
     dt = time.perf_counter() - t0
@@ -59,9 +59,9 @@ def measure(n, particles, alpha, collisions, cell_size=None, seed=1):
             "cpu_seconds": cpu, "collisions_per_cpu_second": dc / cpu,
             "events_per_second": de / dt, "events_per_cpu_second": de / cpu,
             "ns_per_event_cpu": 1e9 * cpu / de, "events_per_collision": de / dc,
-            "crossings_per_collision": (int(st.counters[K.C_CROSS]) - x0) / dc,
+            "crossings_per_collision": (int(st.counters[S.C_CROSS]) - x0) / dc,
             # 27-cell scans: the collision's two, stale events, crossings with a forgotten best
-            "full_scans_per_collision": (int(st.counters[K.C_FULL_SCANS]) - f0) / dc,
+            "full_scans_per_collision": (int(st.counters[S.C_FULL_SCANS]) - f0) / dc,
             "state_bytes": _state_bytes(st)}
 
 

@@ -68,7 +68,8 @@ VARIANTS = {
     "edmd n=0.05": ("edmd", {"density": 0.05}, "finite density (Enskog), not the Boltzmann limit"),
 }
 
-# EDMD system per point: A every particle is a tracer; B distinct tracers, x = 0.05
+# EDMD system per point (real tracers): A every particle is a tracer; B distinct tracer
+# spheres, x = 0.05
 # (the edmd README: x <= 0.05 agrees with x = 0.01 within 3 SE; x = 0.2 does not).
 EDMD_SYSTEM = {"A": {"particles": 1000, "tracer_fraction": 0.01},
                "B": {"particles": 1000, "tracer_fraction": 0.05}}
@@ -120,9 +121,10 @@ def _warm_up():
         dsmc_point(ALPHA, ALPHA, 1, 1, tracer_collisions=4000, replicas=1, seed=1, workers=1,
                    quiet=True, gas_particles=200, dt=dt, max_lag=16, msd_max_collisions=16)
     for m, s, x in ((1, 1, 0.01), (2, 0.5, 0.05)):
-        p = EDMDParameters(alpha=ALPHA, alpha0=ALPHA, mass_ratio=m, size_ratio=s, particles=200,
-                           density=0.01, tracer_fraction=x, tracer_collisions=400, max_lag=4,
-                           msd_max_collisions=4, transient=1.0)
+        p = EDMDParameters.from_fraction(ALPHA, ALPHA, m, s, particles=200, tracer_fraction=x,
+                                         tracer_model="real", density=0.01,
+                                         tracer_collisions=400, max_lag=4,
+                                         msd_max_collisions=4, equilibration=1.0)
         edmd_point(p, replicas=1, seed=1, workers=1, quiet=True)
 
 
@@ -143,13 +145,14 @@ def run_one(task):
                              quiet=True, **options)
         else:
             from edmd import EDMDParameters
-            from edmd.replicas import default_max_lag
+            from edmd.point import default_max_lag
             from hcs_tracer.points import edmd_point
             k = default_max_lag(ALPHA, ALPHA, pt["mass_ratio"], pt["size_ratio"])
             system = dict(EDMD_SYSTEM[point])
-            p = EDMDParameters(alpha=ALPHA, alpha0=ALPHA, mass_ratio=pt["mass_ratio"],
-                               size_ratio=pt["size_ratio"], tracer_collisions=budget // REPLICAS,
-                               max_lag=k, msd_max_collisions=2 * k, **system, **options)
+            p = EDMDParameters.from_fraction(
+                ALPHA, ALPHA, pt["mass_ratio"], pt["size_ratio"], tracer_model="real",
+                tracer_collisions=budget // REPLICAS, max_lag=k, msd_max_collisions=2 * k,
+                **system, **options)
             rec["options"].update(system)
             rec["options"]["box_over_critical_length"] = p.box_length / p.critical_length
             out = edmd_point(p, replicas=REPLICAS, seed=seed, workers=1, quiet=True,

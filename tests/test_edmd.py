@@ -16,15 +16,16 @@ import pytest
 import theory
 from edmd import (ClusteringWarning, EDMDParameters, EDMDSimulation, InelasticCollapseError,
                   carnahan_starling_chi, simulate)
-from edmd import _kernels as K
+from edmd import _cells, _predict, _queue
+from edmd import _layout as S
 
 import strict_json
 
 
 def _elastic(phi, particles, collisions, seed=11):
     n = 6.0 * phi / math.pi
-    p = EDMDParameters(alpha=1.0, alpha0=1.0, particles=particles, density=n,
-                       tracer_collisions=2 * collisions, transient=3.0, max_lag=2,
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, gas_particles=particles, density=n,
+                       tracer_collisions=2 * collisions, equilibration=3.0, max_lag=2,
                        msd_max_collisions=2)
     return simulate(p, seed)
 
@@ -40,7 +41,7 @@ def test_elastic_collision_frequency_and_pressure_match_carnahan_starling(phi):
 
 
 def test_elastic_energy_is_conserved_and_spheres_never_overlap():
-    p = EDMDParameters(alpha=1.0, alpha0=1.0, particles=800, density=0.2, tracer_collisions=10)
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, gas_particles=800, density=0.2, tracer_collisions=10)
     sim = EDMDSimulation(p, seed=5)
     e0 = sim.kinetic_energy()
     for _ in range(10):
@@ -48,12 +49,12 @@ def test_elastic_energy_is_conserved_and_spheres_never_overlap():
         assert sim.check_overlaps(tolerance=1e-9) > -1e-9
     assert sim.collisions == 200_000
     assert abs(sim.kinetic_energy() / e0 - 1.0) < 1e-11
-    assert sim.state.counters[K.C_RESCALES] == 0
+    assert sim.state.counters[S.C_RESCALES] == 0
 
 
 @pytest.mark.slow
 def test_elastic_energy_conserved_over_a_million_collisions():
-    p = EDMDParameters(alpha=1.0, alpha0=1.0, particles=2000, density=0.1, tracer_collisions=10)
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, gas_particles=2000, density=0.1, tracer_collisions=10)
     sim = EDMDSimulation(p, seed=6)
     e0 = sim.kinetic_energy()
     sim.advance(collisions=1_000_000)
@@ -62,12 +63,12 @@ def test_elastic_energy_conserved_over_a_million_collisions():
 
 
 def test_momentum_stays_zero_and_positions_unwrap_continuously():
-    p = EDMDParameters(alpha=0.7, alpha0=0.7, particles=500, density=0.05, tracer_collisions=10)
+    p = EDMDParameters(alpha=0.7, alpha0=0.7, gas_particles=500, density=0.05, tracer_collisions=10)
     sim = EDMDSimulation(p, seed=2)
     r0 = sim.unwrapped_positions()
     sim.advance(collisions=30_000)  # many rescales at alpha = 0.7
     st = sim.state
-    assert st.counters[K.C_RESCALES] > 3
+    assert st.counters[S.C_RESCALES] > 3
     pmom = (st.mass[:, None] * st.vel).sum(axis=0)
     assert np.linalg.norm(pmom) < 1e-9 * math.sqrt(2 * sim.kinetic_energy() * st.mass.sum())
     pos, img = sim.positions()
@@ -81,8 +82,8 @@ def test_momentum_stays_zero_and_positions_unwrap_continuously():
 # ------------------------------------------------------------------- Haff's law
 @pytest.mark.parametrize("alpha", [0.9, 0.7])
 def test_haff_cooling_rate_per_collision_matches_sonine_theory(alpha):
-    p = EDMDParameters(alpha=alpha, alpha0=alpha, particles=1000, density=0.02,
-                       tracer_collisions=150_000, transient=5.0, max_lag=2, msd_max_collisions=2)
+    p = EDMDParameters(alpha=alpha, alpha0=alpha, gas_particles=1000, density=0.02,
+                       tracer_collisions=150_000, equilibration=5.0, max_lag=2, msd_max_collisions=2)
     acc, s = simulate(p, seed=21)
     a2 = float(theory.hcs_fourth_cumulant(alpha))
     # zeta/nu with nu the Maxwellian frequency; a counted frequency carries (1 - a2/16) (NOTES.md),
@@ -94,8 +95,8 @@ def test_haff_cooling_rate_per_collision_matches_sonine_theory(alpha):
 
 def test_haff_law_holds_in_physical_time_across_rescales():
     # T(t) = T(0)/(1 + t/t_zeta)^2  <=>  T^(-1/2) linear in the physical time.
-    p = EDMDParameters(alpha=0.8, alpha0=0.8, particles=1000, density=0.02,
-                       tracer_collisions=120_000, transient=2.0, sample_interval=2.0,
+    p = EDMDParameters(alpha=0.8, alpha0=0.8, gas_particles=1000, density=0.02,
+                       tracer_collisions=120_000, equilibration=2.0, sample_interval=2.0,
                        max_lag=2, msd_max_collisions=2)
     res = simulate(p, seed=4)
     t = res.series["physical_time"]
@@ -113,8 +114,8 @@ def test_haff_law_holds_in_physical_time_across_rescales():
 # ---------------------------------------------------------------- failure modes
 def test_box_larger_than_critical_length_is_refused_unless_allowed():
     with pytest.raises(ValueError, match="critical size L_c"):
-        EDMDParameters(alpha=0.7, alpha0=0.7, particles=30_000, density=0.05)
-    p = EDMDParameters(alpha=0.7, alpha0=0.7, particles=30_000, density=0.05, allow_unstable=True)
+        EDMDParameters(alpha=0.7, alpha0=0.7, gas_particles=30_000, density=0.05)
+    p = EDMDParameters(alpha=0.7, alpha0=0.7, gas_particles=30_000, density=0.05, allow_unstable=True)
     assert p.box_length > p.critical_length
     lc = float(theory.critical_length(0.7)) / (math.sqrt(2) * math.pi * 0.05)
     assert p.critical_length == pytest.approx(lc)
@@ -122,8 +123,8 @@ def test_box_larger_than_critical_length_is_refused_unless_allowed():
 
 def test_shear_instability_of_a_box_above_critical_size_is_detected():
     # L = 1.41 L_c at alpha = 0.3: the longest transverse velocity mode grows out of the noise
-    p = EDMDParameters(alpha=0.3, alpha0=0.3, particles=8000, density=0.1, allow_unstable=True,
-                       tracer_collisions=8000 * 30, transient=1, sample_interval=2, max_lag=2,
+    p = EDMDParameters(alpha=0.3, alpha0=0.3, gas_particles=8000, density=0.1, allow_unstable=True,
+                       tracer_collisions=8000 * 30, equilibration=1, sample_interval=2, max_lag=2,
                        msd_max_collisions=2)
     assert p.box_length > 1.4 * p.critical_length
     with pytest.warns(ClusteringWarning, match="inhomogeneous"):
@@ -134,7 +135,7 @@ def test_shear_instability_of_a_box_above_critical_size_is_detected():
 
 def _three_in_a_line(tc):
     L = 10.0
-    p = EDMDParameters(alpha=0.05, alpha0=0.05, particles=3, density=3 / L**3,
+    p = EDMDParameters(alpha=0.05, alpha0=0.05, gas_particles=3, density=3 / L**3,
                        tracer_collisions=10, tc=tc)
     pos = np.array([[2.0, 5, 5], [3.5, 5, 5], [5.0, 5, 5]])
     vel = np.array([[1.0, 0, 0], [0, 0, 0], [-1.0, 0, 0]])
@@ -149,16 +150,17 @@ def test_inelastic_collapse_is_detected_and_the_tc_model_prevents_it():
     sim = _three_in_a_line(tc=1e-3)
     sim.advance(collisions=50_000, md_time=50.0)
     assert sim.time == 50.0
-    assert sim.state.counters[K.C_ELASTIC_TC] > 0
+    assert sim.state.counters[S.C_ELASTIC_TC] > 0
 
 
 def test_tracers_do_not_interact_with_each_other():
     L = 12.0
-    p = EDMDParameters(alpha=0.8, alpha0=0.8, mass_ratio=2.0, particles=3, density=1 / L**3,
-                       tracer_fraction=0.67, tracer_collisions=10)
-    assert p.n_tracers == 2 and p.gas_particles == 1
-    pos = np.array([[3.0, 6, 6], [6.0, 6, 6], [6.0, 1.0, 1.0]])  # two tracers head-on, gas aside
-    vel = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0.0, 0.0, 0.01]])
+    p = EDMDParameters(alpha=0.8, alpha0=0.8, mass_ratio=2.0, gas_particles=2, tracers=2,
+                       tracer_model="real", density=2 / L**3, tracer_collisions=10)
+    assert p.tracers == 2 and p.particles == 4
+    # two tracers head-on, the gas aside
+    pos = np.array([[3.0, 6, 6], [6.0, 6, 6], [6.0, 1.0, 1.0], [1.0, 10.0, 10.0]])
+    vel = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0.0, 0.0, 0.01], [0.0, 0.01, 0.0]])
     sim = EDMDSimulation(p, 0, positions=pos, velocities=vel)
     sim.advance(md_time=2.5)
     assert sim.collisions == 0
@@ -178,17 +180,19 @@ def test_bad_parameters_name_the_parameter():
         EDMDParameters(alpha=0.9, alpha0=0.9, density=0.9)   # pi/6 * 0.9
     # 10 tracers of sigma0 = 20 among 100 particles, gas n = 0.01 (L^3 = 90 / n):
     # phi = pi/6 (90 + 10 * 20^3) / 9000
-    with pytest.raises(ValueError, match="packing fraction 4.659 > 0.3.* smaller --tracer-fraction or "
-                                         "--size-ratio .the tracers fill 100 %"):
-        EDMDParameters(alpha=0.9, alpha0=0.9, size_ratio=20.0, tracer_fraction=0.1, particles=100)
+    with pytest.raises(ValueError, match="packing fraction 4.659 > 0.3.* fewer --tracers .a smaller "
+                                         "--tracer-fraction. or a smaller --size-ratio .the tracers "
+                                         "fill 100 %.*--tracer-model test"):
+        EDMDParameters.from_fraction(0.9, 0.9, 1.0, 20.0, tracer_fraction=0.1, particles=100,
+                                     tracer_model="real")
     with pytest.raises(ValueError, match="cell_size"):
         EDMDParameters(alpha=0.9, alpha0=0.9, cell_size=0.5)
 
 
 # ---------------------------------------------------------- tracers, events, seeds
 def test_tracer_events_follow_the_contract_and_the_tracer_limit_setup():
-    p = EDMDParameters(alpha=0.8, alpha0=0.7, mass_ratio=2.0, size_ratio=0.5, particles=1000,
-                       density=0.02, tracer_fraction=0.05, tracer_collisions=3000, transient=2,
+    p = EDMDParameters.from_fraction(0.8, 0.7, 2.0, 0.5, particles=1000, tracer_model="real",
+                       density=0.02, tracer_fraction=0.05, tracer_collisions=3000, equilibration=2,
                        max_lag=4, msd_max_collisions=8)
     rows = []
     res = simulate(p, seed=8, on_events=lambda ev, tp: rows.append((ev.tracer.copy(),
@@ -200,7 +204,7 @@ def test_tracer_events_follow_the_contract_and_the_tracer_limit_setup():
     # accumulator, Q = 3000 // 50 counted), the run went on for the slowest
     assert p.tracer_discard == res.scalars["tracer_discard"] == 20
     assert tracer.size == 50 * (20 + 60) and res.accumulator.n_collisions == 3000
-    assert tracer.min() >= 0 and tracer.max() < p.n_tracers == 50
+    assert tracer.min() >= 0 and tracer.max() < p.tracers == 50
     assert res.scalars["collisions_per_tracer"] == 60
     assert np.all(np.bincount(tracer, minlength=50) == 80)
     assert res.scalars["tracer_collisions_run"] > 4000
@@ -223,13 +227,14 @@ def test_tracer_transient_is_the_dsmc_rule_rounded_up():
 
 
 def test_equal_particles_are_all_tracers():
-    p = EDMDParameters(alpha=0.8, alpha0=0.8, particles=600, density=0.02, tracer_fraction=0.01)
-    assert p.equal_tracer and p.n_tracers == 600 and p.gas_particles == 600
+    p = EDMDParameters.from_fraction(0.8, 0.8, particles=600, density=0.02, tracer_fraction=0.01)
+    assert p.all_gas_tracers and p.tracers == 600 and p.gas_particles == 600 == p.particles
+    assert p.tracer_model == "real" and EDMDParameters(0.8, 0.8).tracer_model == "real"
 
 
 def test_same_seed_gives_identical_runs():
-    p = EDMDParameters(alpha=0.7, alpha0=0.7, particles=500, density=0.03,
-                       tracer_collisions=20_000, transient=2, max_lag=4, msd_max_collisions=8)
+    p = EDMDParameters(alpha=0.7, alpha0=0.7, gas_particles=500, density=0.03,
+                       tracer_collisions=20_000, equilibration=2, max_lag=4, msd_max_collisions=8)
     a = simulate(p, seed=99)
     b = simulate(p, seed=99)
     c = simulate(p, seed=100)
@@ -244,8 +249,8 @@ def test_same_seed_gives_identical_runs():
 def test_trajectory_frames_at_physical_time_intervals_match_the_simulation(tmp_path):
     from edmd.io import read_frames
 
-    p = EDMDParameters(alpha=0.7, alpha0=0.7, particles=600, density=0.02,
-                       tracer_collisions=20_000, transient=2, max_lag=4, msd_max_collisions=8)
+    p = EDMDParameters(alpha=0.7, alpha0=0.7, gas_particles=600, density=0.02,
+                       tracer_collisions=20_000, equilibration=2, max_lag=4, msd_max_collisions=8)
     path = tmp_path / "t.h5md"
     last = {}
 
@@ -273,40 +278,38 @@ def test_bucket_heap_orders_events_like_a_sort():
     key = rng.random(n)
     size = 0
     for i in range(n):
-        size = K.heap_push(heap, hkey, where, K.Q_HPOS, size, i, key[i])
+        size = _queue.heap_push(heap, hkey, where, S.Q_HPOS, size, i, key[i])
     inside = np.ones(n, bool)
     for _ in range(600):
         i = int(rng.integers(n))
         if inside[i]:
-            size = K.heap_delete(heap, hkey, where, K.Q_HPOS, size, where[i, K.Q_HPOS])
+            size = _queue.heap_delete(heap, hkey, where, S.Q_HPOS, size, where[i, S.Q_HPOS])
             inside[i] = False
         else:
             key[i] = rng.random() * 2
-            size = K.heap_push(heap, hkey, where, K.Q_HPOS, size, i, key[i])
+            size = _queue.heap_push(heap, hkey, where, S.Q_HPOS, size, i, key[i])
             inside[i] = True
         assert size == inside.sum()
         if size:
             assert hkey[0] == key[inside].min() and key[heap[0]] == hkey[0]
-        assert np.all(where[heap[:size], K.Q_HPOS] == np.arange(size))
+        assert np.all(where[heap[:size], S.Q_HPOS] == np.arange(size))
         np.testing.assert_array_equal(hkey[:size], key[heap[:size]])
 
 
-def _queue(n, calendar):
+def _calendar_queue(n):
     TE = np.full((n, 2), np.inf)
     QI = np.full((n, 4), -1, np.int32)
     sh_id, sh_key = np.zeros(n, np.int32), np.full(n, np.inf)
-    qs = np.zeros(K.N_QS, np.int64)
-    qs[K.QS_NB] = K.cq_ring_slots(n)
-    bhead = np.full(qs[K.QS_NB] + 1, -1, np.int32)
-    g, counters = np.zeros(K.N_G), np.zeros(K.N_C, np.int64)
+    qs = np.zeros(S.N_QS, np.int64)
+    qs[S.QS_NB] = _queue.cq_ring_slots(n)
+    bhead = np.full(qs[S.QS_NB] + 1, -1, np.int32)
+    g, counters = np.zeros(S.N_G), np.zeros(S.N_C, np.int64)
     args = (TE, QI, sh_id, sh_key, bhead, qs, g)
-    if calendar:
-        return TE, args, qs, (lambda t: K.cq_build(t, *args, counters)), K.cq_top, K.cq_update
-    return TE, args, qs, (lambda t: K.gh_build(t, *args, counters)), K.gh_top, K.gh_update
+    return (TE, args, qs, (lambda t: _queue.cq_build(t, *args, counters)), _queue.cq_top,
+            _queue.cq_update)
 
 
-@pytest.mark.parametrize("calendar", [True, False])
-def test_event_queue_pops_in_time_order_through_updates_and_rescales(calendar):
+def test_event_queue_pops_in_time_order_through_updates_and_rescales():
     # Like the event loop: pop the earliest event, give it a later time, move other
     # particles' events (partners), now and then map every time t -> t_r + (t - t_r)/lambda
     # (a rescale) and rebuild.  Heavy-tailed horizons fill the overflow list and leave
@@ -314,7 +317,7 @@ def test_event_queue_pops_in_time_order_through_updates_and_rescales(calendar):
     # minimum of all times (ties: any particle of that time).
     rng = np.random.default_rng(11)
     n = 300
-    TE, args, qs, build, top, update = _queue(n, calendar)
+    TE, args, qs, build, top, update = _calendar_queue(n)
     now = 0.0
 
     def horizon(size):
@@ -332,8 +335,7 @@ def test_event_queue_pops_in_time_order_through_updates_and_rescales(calendar):
             assert finite.size == 0
             break
         assert TE[i, 0] == finite.min() >= now
-        if calendar:
-            assert qs[K.QS_HN] + qs[K.QS_RING] + qs[K.QS_OVER] == finite.size
+        assert qs[S.QS_HN] + qs[S.QS_RING] + qs[S.QS_OVER] == finite.size
         now = TE[i, 0]
         pops += 1
         TE[i, 0] = now + (0.0 if step % 97 == 0 else horizon(1)[0])  # sometimes "now" again
@@ -353,7 +355,7 @@ def test_event_queue_pops_in_time_order_through_updates_and_rescales(calendar):
 
 
 def test_calendar_queue_reports_a_nan_time_at_the_top():
-    TE, args, qs, build, top, update = _queue(50, True)
+    TE, args, qs, build, top, update = _calendar_queue(50)
     TE[:, 0] = np.linspace(1.0, 9.0, 50)
     build(0.0)
     assert top(*args) == 0
@@ -368,7 +370,7 @@ def test_fast_event_loop_follows_the_same_trajectory_as_a_plain_reference():
     # reference integration of the same hard spheres (every pair, no cells, no queue):
     # same collision sequence, positions and velocities to round-off.
     L = 16.0
-    p = EDMDParameters(alpha=1.0, alpha0=1.0, particles=40, density=40 / L**3,
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, gas_particles=40, density=40 / L**3,
                        tracer_collisions=10, cell_size=3.2)
     sim = EDMDSimulation(p, seed=4)
     x, v = sim.unwrapped_positions(), sim.state.vel.copy()
@@ -464,7 +466,7 @@ TABLE_I = {0.8: ([0.500, 0.506, 0.510, 0.513], [0, 1, 2, 3]),
 def test_dilute_edmd_reproduces_complete_table_i_rows(alpha):
     from hcs_tracer.points import edmd_point
 
-    p = EDMDParameters(alpha=alpha, alpha0=alpha, particles=4000, density=0.01,
+    p = EDMDParameters(alpha=alpha, alpha0=alpha, gas_particles=4000, density=0.01,
                        tracer_collisions=200_000, max_lag=16, msd_max_collisions=32)
     out = edmd_point(p, replicas=10, seed=7)
     ref, digits = TABLE_I[alpha]
@@ -494,8 +496,8 @@ def test_counted_flights_satisfy_the_renewal_identities():
     # Stopping all tracers at a common time cuts each one's running flight (long ones more
     # likely) and biases both by -1/Q: -5 % here, ~6 SE (the old behaviour gave tau nu = 0.946).
     N, Q = 2000, 20
-    p = EDMDParameters(alpha=1.0, alpha0=1.0, particles=N, density=0.01, tracer_collisions=N * Q,
-                       transient=3.0, max_lag=2, msd_max_collisions=2)
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, gas_particles=N, density=0.01, tracer_collisions=N * Q,
+                       equilibration=3.0, max_lag=2, msd_max_collisions=2)
     rows = []
     res = simulate(p, seed=3, on_events=lambda ev, tp: rows.append(
         (ev.tracer.copy(), ev.time.copy(), ev.v_post.copy())))
@@ -525,8 +527,8 @@ def test_counted_sequences_start_at_a_collision_so_pre_and_post_speeds_balance()
     # (slower on average than at a collision) and the velocity remembers it for a few
     # collisions: without dropping E collisions per tracer this gave 0.9917 +- 0.0005 at Q = 10.
     N, Q = 1000, 10
-    p = EDMDParameters(alpha=1.0, alpha0=1.0, particles=N, density=0.01, tracer_collisions=N * Q,
-                       transient=3.0, max_lag=2, msd_max_collisions=2)
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, gas_particles=N, density=0.01, tracer_collisions=N * Q,
+                       equilibration=3.0, max_lag=2, msd_max_collisions=2)
     ratios = [simulate(p, seed=s).accumulator.mean_velocity_ratio for s in (1, 2, 3, 4, 5, 6)]
     se = np.std(ratios, ddof=1) / math.sqrt(len(ratios))
     assert abs(np.mean(ratios) - 1.0) < 4 * se, (np.mean(ratios), se)
@@ -545,8 +547,9 @@ def test_results_do_not_depend_on_a_small_tracer_fraction():
     keys = ("ratios", "msd_per_collision", "temperature_ratio")
     got = {}
     for x in (0.01, 0.05):
-        p = EDMDParameters(alpha=0.8, alpha0=0.8, mass_ratio=2.0, particles=1000, density=0.01,
-                           tracer_fraction=x, tracer_collisions=500 * round(x * 1000), max_lag=24,
+        p = EDMDParameters.from_fraction(0.8, 0.8, 2.0, particles=1000, density=0.01,
+                           tracer_fraction=x, tracer_model="real",
+                           tracer_collisions=500 * round(x * 1000), max_lag=24,
                            msd_max_collisions=48)
         out = edmd_point(p, replicas=4, seed=17, workers=1)
         got[x] = {k: (np.atleast_1d(out[k])[:2], np.atleast_1d(out[k + "_se"])[:2]) for k in keys}
@@ -578,8 +581,8 @@ def test_branch_free_exit_time_is_bit_identical_to_the_branchy_formula():
     rng = np.random.default_rng(5)
     n, m, w = 400, 7, 1.3
     cells = rng.integers(0, m, size=(n, 3))
-    IE = np.zeros((n, K.N_IE), np.int32)
-    IE[:, K.E_CELL:K.E_CELL + 3] = cells
+    IE = np.zeros((n, S.N_IE), np.int32)
+    IE[:, S.E_CELL:S.E_CELL + 3] = cells
     P = np.zeros((n, 8))
     P[:, 0:3] = (cells + rng.random((n, 3))) * w
     P[:, 4:7] = rng.normal(size=(n, 3))
@@ -587,15 +590,15 @@ def test_branch_free_exit_time_is_bit_identical_to_the_branchy_formula():
     P[:20, 4:7] = 0.0                               # at rest: no exit at all
     P[20:40, 0] = cells[20:40, 0] * w - 1e-13       # just past a face, moving out: exit now
     P[20:40, 4] = -1.0
-    P[:, K.P_T] = 1.5                               # at the particles' own time: x exact
+    P[:, S.P_T] = 1.5                               # at the particles' own time: x exact
     t = 1.5
     for i in range(n):
         ref = _crossing_reference([float(P[i, a]) for a in range(3)],
                                   [float(P[i, 4 + a]) for a in range(3)], cells[i], w)
-        best, code = K._crossing(i, t, P, IE, w)
+        best, code = _cells.exit_time(i, t, P, IE, w)
         assert (best, code) == ref
-    assert K._crossing(0, t, P, IE, w) == (np.inf, -1)
-    assert all(K._crossing(i, t, P, IE, w)[0] == 0.0 for i in range(20, 40))
+    assert _cells.exit_time(0, t, P, IE, w) == (np.inf, -1)
+    assert all(_cells.exit_time(i, t, P, IE, w)[0] == 0.0 for i in range(20, 40))
 
 
 def _pair_reference(xi, vi, ri, xj, vj, rj, shift):
@@ -642,19 +645,19 @@ def test_branch_free_pair_test_finds_the_same_partner_and_time_bit_for_bit():
     tloc = t - rng.random(n) * 0.05
     P = np.zeros((n, 8))
     P[:, 0:3] = x
-    P[:, K.P_T] = t                                      # cells from the positions at t ...
+    P[:, S.P_T] = t                                      # cells from the positions at t ...
     P[:, 4:7] = v
-    P[:, K.P_R] = 0.5
-    IE = np.zeros((n, K.N_IE), np.int32)
+    P[:, S.P_R] = 0.5
+    IE = np.zeros((n, S.N_IE), np.int32)
     head = np.full(m ** 3, -1, np.int32)
     nxt = np.full(n, -1, np.int32)
     prv = np.full(n, -1, np.int32)
-    K.build_cells(P, w, m, IE, head, nxt, prv)
+    _cells.build_cells(P, w, m, IE, head, nxt, prv)
     P[:, 0:3] = x - v * (t - tloc)[:, None]              # ... stored at the own times
-    P[:, K.P_T] = tloc
+    P[:, S.P_T] = tloc
     kind = np.zeros(n, np.int8)
-    cell = IE[:, K.E_CELL:K.E_CELL + 3].astype(int)
-    now = [[float(P[k, a]) + float(P[k, 4 + a]) * (t - float(P[k, K.P_T])) for a in range(3)]
+    cell = IE[:, S.E_CELL:S.E_CELL + 3].astype(int)
+    now = [[float(P[k, a]) + float(P[k, 4 + a]) * (t - float(P[k, S.P_T])) for a in range(3)]
            for k in range(n)]
     hits = 0
     for i in range(n):
@@ -671,7 +674,7 @@ def test_branch_free_pair_test_finds_the_same_partner_and_time_bit_for_bit():
                                   [float(q) for q in v[j]], 0.5, shift)
             if tau < best:
                 best, partner = tau, j
-        tau, p = K._scan(i, t, P, kind, IE, head, nxt, m, L, -1, 1, -1, 1, -1, 1, np.inf, -1)
+        tau, p = _predict.scan_block(i, t, P, kind, IE, head, nxt, m, L, -1, 1, -1, 1, -1, 1, np.inf, -1)
         assert p == partner and (tau == best or (p < 0 and math.isinf(tau)))
         hits += p >= 0
     assert hits > 10
@@ -684,26 +687,26 @@ def test_queue_prefetch_walk_changes_nothing_but_its_cursor():
     n = 300
     runs = []
     for walk in (False, True):
-        TE, args, qs, build, top, update = _queue(n, True)
+        TE, args, qs, build, top, update = _calendar_queue(n)
         r = np.random.default_rng(4)
         TE[:, 0] = r.exponential(1.0, n)
         build(0.0)
         P = np.zeros((n, 8))
-        IE = np.zeros((n, K.N_IE), np.int32)
-        IE[:, K.E_TYPE] = np.where(rng.random(n) < 0.3, K.COLLISION, K.CROSSING)
-        IE[:, K.E_PARTNER] = rng.integers(0, n, n)
+        IE = np.zeros((n, S.N_IE), np.int32)
+        IE[:, S.E_TYPE] = np.where(rng.random(n) < 0.3, S.COLLISION, S.CROSSING)
+        IE[:, S.E_PARTNER] = rng.integers(0, n, n)
         count = np.zeros(n, np.int32)
         QI, bhead = args[1], args[4]
         order = []
         for step in range(3000):
             if walk:
-                K.cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs)
-                assert -1 <= qs[K.QS_PF] < n and qs[K.QS_PFB] > qs[K.QS_BCUR]
+                _queue.cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs)
+                assert -1 <= qs[S.QS_PF] < n and qs[S.QS_PFB] > qs[S.QS_BCUR]
             i = top(*args)
             order.append(i)
             TE[i, 0] += r.exponential(1.0)
             update(i, *args)
-        runs.append((order, QI.copy(), qs[:K.QS_PF].copy(), args[2].copy(), args[3].copy()))
+        runs.append((order, QI.copy(), qs[:S.QS_PF].copy(), args[2].copy(), args[3].copy()))
     (o0, q0, s0, h0, k0), (o1, q1, s1, h1, k1) = runs
     assert o0 == o1
     np.testing.assert_array_equal(q0, q1)
@@ -713,24 +716,24 @@ def test_queue_prefetch_walk_changes_nothing_but_its_cursor():
 
 
 def test_event_times_share_the_cache_line_of_the_event_row():
-    p = EDMDParameters(alpha=0.9, alpha0=0.9, particles=200, density=0.01, tracer_collisions=1)
+    p = EDMDParameters(alpha=0.9, alpha0=0.9, gas_particles=200, density=0.01, tracer_collisions=1)
     st = EDMDSimulation(p, seed=2).state
     assert np.shares_memory(st.TE, st.IE) and st.TE.strides[0] == st.IE.strides[0] == 64
     assert st.IE.ctypes.data % 64 == 0
     # the times (bytes 0-15 of a row) do not overlap the integer columns the kernels use
-    used = [K.E_TYPE, K.E_PARTNER, K.E_PCOUNT, K.B_PARTNER, K.B_PCOUNT] + \
-        list(range(K.E_CELL, K.E_CELL + 4))
-    assert min(used) * 4 >= 8 * (max(K.T_EV, K.T_BEST) + 1) and max(used) < K.N_IE
+    used = [S.E_TYPE, S.E_PARTNER, S.E_PCOUNT, S.B_PARTNER, S.B_PCOUNT] + \
+        list(range(S.E_CELL, S.E_CELL + 4))
+    assert min(used) * 4 >= 8 * (max(S.T_EV, S.T_BEST) + 1) and max(used) < S.N_IE
     # after events have run, the time columns and the integer columns still hold what each
     # means: the pending time is not before the clock, the type is a valid code, and the
     # stored cell contains the particle (at its own time), as the positions say
     sim = EDMDSimulation(p, seed=2)
     sim.advance(collisions=2000)
     st = sim.state
-    t = st.TE[:, K.T_EV]
-    assert np.all(np.isfinite(t)) and np.all(t >= st.g[K.G_T])
-    assert set(np.unique(st.IE[:, K.E_TYPE])) <= {K.COLLISION, K.CROSSING}
-    centre = (st.IE[:, K.E_CELL:K.E_CELL + 3] + 0.5) * st.w
+    t = st.TE[:, S.T_EV]
+    assert np.all(np.isfinite(t)) and np.all(t >= st.g[S.G_T])
+    assert set(np.unique(st.IE[:, S.E_TYPE])) <= {S.COLLISION, S.CROSSING}
+    centre = (st.IE[:, S.E_CELL:S.E_CELL + 3] + 0.5) * st.w
     assert np.all(np.abs(st.P[:, 0:3] - centre) <= 0.5 * st.w + 1e-9)
 
 
@@ -739,12 +742,42 @@ def test_progress_counts_every_collision_and_the_estimate_is_close(mass_ratio):
     # units of the progress bar: collisions of any kind, the transient included
     from edmd import expected_collisions
 
-    p = EDMDParameters(0.8, 0.8, mass_ratio, 1.0, particles=500, density=0.02,
-                       tracer_fraction=0.05, tracer_collisions=5000, max_lag=4,
+    p = EDMDParameters.from_fraction(0.8, 0.8, mass_ratio, 1.0, particles=500, density=0.02,
+                       tracer_fraction=0.05, tracer_model="real", tracer_collisions=5000, max_lag=4,
                        msd_max_collisions=8)
     reported = []
     sim_result = simulate(p, seed=5, progress=reported.append)
-    done = sim_result.scalars["collisions"] + math.ceil(p.transient * p.particles / 2)
+    done = sim_result.scalars["collisions"] + math.ceil(p.equilibration * p.particles / 2)
     assert sum(reported) == pytest.approx(done, abs=p.particles)
     assert min(reported) >= 0
     assert expected_collisions(p) == pytest.approx(sum(reported), rel=0.25)
+
+
+# ------------------------------------------------------------ named kernel interface
+def test_run_events_arguments_are_the_kernels_parameters_by_name():
+    # the one place that builds the event loop's ~40 arguments: its names are the kernel's
+    # parameters in their order, and every state array it passes is the state's own
+    import dataclasses
+    import inspect
+
+    from edmd import EDMDState
+    from edmd._loop import run_events, run_events_arguments
+
+    p = EDMDParameters(alpha=0.8, alpha0=0.7, mass_ratio=2.0, gas_particles=300, tracers=30,
+                       tracer_model="real", density=0.02, tracer_collisions=10)
+    sim = EDMDSimulation(p, seed=1)
+    buf = sim._buffer
+    args = run_events_arguments(sim.state, alpha_gg=0.8, alpha_tg=0.7, t_c=0.25, collapse_dt=1e-7,
+                                collapse_count=50, out=buf, out_tphys=sim._tphys, quota=3,
+                                collision_stop=7, t_stop_md=11.0, t_stop_phys=13.0)
+    assert list(args) == list(inspect.signature(run_events.py_func).parameters)
+    fields = {f.name for f in dataclasses.fields(EDMDState)}
+    shared = [name for name in args if name in fields]
+    assert len(shared) >= 20
+    for name in shared:
+        assert args[name] is getattr(sim.state, name), name
+    assert (args["alpha_gg"], args["alpha_tg"], args["t_c"], args["collapse_dt"],
+            args["collapse_count"], args["quota"], args["collision_stop"], args["t_stop_md"],
+            args["t_stop_phys"]) == (0.8, 0.7, 0.25, 1e-7, 50, 3, 7, 11.0, 13.0)
+    assert args["out_tracer"] is buf.tracer and args["out_vpost"] is buf.v_post
+    assert args["out_tphys"] is sim._tphys and args["n_out_start"] == 0

@@ -212,15 +212,15 @@ def test_real_edmd_trajectory_opens_in_mdanalysis(tmp_path):
     """A short EDMD run's trajectory: the last frame is the state of an independent rerun."""
     from edmd import EDMDParameters, EDMDSimulation, simulate
 
-    p = EDMDParameters(alpha=0.8, alpha0=0.8, mass_ratio=2.0, size_ratio=1.0, particles=300,
-                       density=0.05, tracer_fraction=0.1, tracer_collisions=400, transient=2.0,
+    p = EDMDParameters.from_fraction(0.8, 0.8, 2.0, 1.0, particles=300, tracer_model="real",
+                       density=0.05, tracer_fraction=0.1, tracer_collisions=400, equilibration=2.0,
                        max_lag=4, msd_max_collisions=4)
     path = tmp_path / "edmd.h5md"
     simulate(p, 11, trajectory=path, frame_interval=2.0)
     t = read_frames(path)
     assert t.n_frames >= 3
     assert np.all(np.diff(t.time) > 0) and np.all(np.diff(t.physical_time) > 0)
-    assert t.seed == 11 and t.parameters["alpha"] == 0.8 and t.parameters["particles"] == 300
+    assert t.seed == 11 and t.parameters["alpha"] == 0.8 and t.parameters["gas_particles"] == 270
 
     # The dynamics is deterministic given the seed: rerun to the last frame's MD time.
     sim = EDMDSimulation(p, 11)
@@ -236,7 +236,7 @@ def test_real_edmd_trajectory_opens_in_mdanalysis(tmp_path):
     assert u.trajectory.n_frames == t.n_frames
     u.trajectory[-1]
     tracers = u.select_atoms("type tracer")
-    assert len(tracers) == p.n_tracers
+    assert len(tracers) == p.tracers
     np.testing.assert_allclose(tracers.masses, 2.0)
     np.testing.assert_allclose(u.atoms.radii, sim.state.rad)
     np.testing.assert_allclose(u.dimensions[:3], p.box_length, rtol=1e-6)

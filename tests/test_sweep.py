@@ -184,7 +184,7 @@ def test_scheduler_without_distributed_says_what_to_install(tmp_path, monkeypatc
 
 
 def test_edmd_sweep_equals_hcs_tracer_edmd(tmp_path, capsys):
-    edmd = dict(tracer_collisions=4000, replicas=2, seed=2, max_lag=4, transient=2,
+    edmd = dict(tracer_collisions=4000, replicas=2, seed=2, max_lag=4, equilibration=2,
                 tracer_fraction=0.1)
     config = write_config(tmp_path, grid={"alpha": [0.9], "particles": [200, 300]},
                           **({k: None for k in OPTIONS} | edmd | {"method": "edmd"}))

@@ -42,7 +42,7 @@ import numpy as np
 
 import theory
 from analysis import ReplicaEnsemble
-from edmd.replicas import STABLE_BOX_FRACTION, particles_for_box_fraction
+from edmd.point import STABLE_BOX_FRACTION, particles_for_box_fraction
 from hcs_tracer import __version__
 from hcs_tracer.cmd_compare import z_score
 from hcs_tracer.replicas import run_replicas
@@ -90,15 +90,16 @@ def edmd_parameters(case, density, n_particles, args):
     import edmd
 
     def make(tracer_collisions):
-        return edmd.EDMDParameters(
-            alpha=case[0], alpha0=case[1], mass_ratio=case[2], size_ratio=case[3],
-            particles=int(n_particles), density=float(density),
-            tracer_fraction=args.tracer_fraction, tracer_collisions=int(tracer_collisions),
-            transient=args.transient, tc=args.tc, max_lag=args.max_lag,
-            msd_max_collisions=args.max_lag)
+        # real tracer spheres at the fraction of --tracer-fraction (the mixture this
+        # cross-check was made with; test particles are EDMDParameters' default)
+        return edmd.EDMDParameters.from_fraction(
+            case[0], case[1], case[2], case[3], particles=int(n_particles),
+            tracer_fraction=args.tracer_fraction, tracer_model="real", density=float(density),
+            tracer_collisions=int(tracer_collisions), equilibration=args.transient, tc=args.tc,
+            max_lag=args.max_lag, msd_max_collisions=args.max_lag)
 
     p = make(args.tracer_collisions)
-    need = 2 * (args.max_lag + 1) * p.n_tracers
+    need = 2 * (args.max_lag + 1) * p.tracers
     return p if p.tracer_collisions >= need else make(need)
 
 
@@ -127,7 +128,7 @@ def enskog_chi(density):
 
 
 def edmd_particles(alpha, density, box_fraction, max_particles, min_particles):
-    """N for a box L = box_fraction * L_c(alpha): edmd.replicas.particles_for_box_fraction,
+    """N for a box L = box_fraction * L_c(alpha): edmd.point.particles_for_box_fraction,
     with the remedy in this script's options.  Returns (N, L, L/l, L/L_c)."""
     try:
         return particles_for_box_fraction(alpha, density, box_fraction, max_particles,
@@ -299,9 +300,9 @@ def warm_up():
     dsmc.simulate(dsmc.DSMCParameters(alpha=0.8, alpha0=0.8, gas_particles=200, tracers=10,
                                       max_lag=2, msd_max_collisions=2), 1, 100)
     for m in (1.0, 2.0):
-        edmd.simulate(edmd.EDMDParameters(alpha=0.8, alpha0=0.8, mass_ratio=m, particles=200,
-                                          density=0.05, tracer_fraction=0.1, tracer_collisions=400,
-                                          transient=1.0, max_lag=2, msd_max_collisions=2), 1)
+        edmd.simulate(edmd.EDMDParameters.from_fraction(
+            0.8, 0.8, m, particles=200, tracer_fraction=0.1, tracer_model="real", density=0.05,
+            tracer_collisions=400, equilibration=1.0, max_lag=2, msd_max_collisions=2), 1)
     status(f"kernels ready ({time.perf_counter() - t0:.1f} s)")
 
 
@@ -312,7 +313,7 @@ def plan(args):
             n_part, _, box_ell, box_lc = edmd_particles(
                 case[0], n, args.box_fraction, args.max_particles, args.min_particles)
             ep = edmd_parameters(case, n, n_part, args)
-            status(f"plan: EDMD {case_label(case)} n={n:g}: N={n_part}, tracers={ep.n_tracers}, "
+            status(f"plan: EDMD {case_label(case)} n={n:g}: N={n_part}, tracers={ep.tracers}, "
                    f"L/l={box_ell:.1f}, L/L_c={box_lc:.2f}, {ep.tracer_collisions:.3g} tracer "
                    f"collisions x {args.replicas} replicas")
 
@@ -387,7 +388,7 @@ def run(args):
             edmd_by_n.append(ensemble_values([acc for acc, _ in out]))
             sc = [s for _, s in out]
             setups.append(dict(
-                case=label, density=n, particles=n_part, tracers=ep.n_tracers,
+                case=label, density=n, particles=n_part, tracers=ep.tracers,
                 box=ep.box_length, box_over_mean_free_path=ep.box_length / ep.mean_free_path,
                 box_over_critical_length=ep.box_length / ep.critical_length,
                 packing_fraction=ep.packing_fraction, chi=enskog_chi(n),

@@ -132,7 +132,7 @@ def check_dsmc(args, max_lag) -> int:
 
 def edmd_particles(args) -> int:
     """--particles, else N for a box at STABLE_BOX_FRACTION of L_c (at most EDMD_MAX_PARTICLES)."""
-    from edmd.replicas import STABLE_BOX_FRACTION, particles_for_box_fraction
+    from edmd.point import STABLE_BOX_FRACTION, particles_for_box_fraction
 
     if args.particles is not None:
         return args.particles
@@ -167,7 +167,7 @@ def build_edmd_parameters(args, max_lag):
     auto = args.edmd_tracer_collisions is None
     per_tracer = max(EDMD_COLLISIONS_PER_TRACER, 2 * (max_lag + 1))
     # the automatic budget needs the tracer count, known once the parameters are:
-    # ask for enough first (n_tracers <= N), then set Q per tracer exactly
+    # ask for enough first (tracers <= N), then set Q per tracer exactly
     requested = (str(per_tracer * particles * args.replicas) if auto
                  else args.edmd_tracer_collisions)
     edmd_args = cmd_edmd.add_parser(argparse.ArgumentParser().add_subparsers()).parse_args(
@@ -184,7 +184,7 @@ def build_edmd_parameters(args, max_lag):
         raise UsageError(str(exc).replace("--tracer-collisions", "--edmd-tracer-collisions")) \
             from None
     if auto:
-        params = replace(params, tracer_collisions=per_tracer * params.n_tracers)
+        params = replace(params, tracer_collisions=per_tracer * params.tracers)
         total = params.tracer_collisions * args.replicas
     return params, total
 

@@ -27,12 +27,20 @@ def add_parser(subparsers):
                       collisions_help="requested tracer collisions over all replicas (default 1e6); "
                                       "each tracer counts exactly Q = per-replica // tracers of them")
     p.add_argument("--particles", type=int, default=4000, metavar="N",
-                   help="spheres per replica, gas + tracers (default 4000)")
+                   help="spheres in the box per replica: gas + real tracers (default 4000)")
     p.add_argument("--density", type=float, default=0.01, metavar="n",
                    help="gas number density n sigma^3 (default 0.01)")
-    p.add_argument("--tracer-fraction", type=float, default=0.01, metavar="x",
-                   help="tracers / N (default 0.01; ignored when the tracer equals a gas particle: "
-                        "then every particle is a tracer)")
+    p.add_argument("--tracer-model", choices=("test", "real"), default=None,
+                   help="test: test particles the gas does not feel (default for a tracer unlike "
+                        "the gas); real: tracer spheres in the box (default for the equal tracer: "
+                        "then every gas particle is a tracer)")
+    count = p.add_mutually_exclusive_group()
+    count.add_argument("--tracers", type=int, default=None, metavar="N_T",
+                       help="tracers per replica (test: test particles; real: tracer spheres "
+                            "among the N)")
+    count.add_argument("--tracer-fraction", type=float, default=None, metavar="x",
+                       help="tracers as a fraction: test, per gas sphere (default 1); real, of "
+                            "the N spheres (default 0.01; not used for the equal tracer)")
     p.add_argument("--trajectory", metavar="OUT.h5md",
                    help="H5MD trajectory of replica 0 (open with edmd.io.universe)")
     p.add_argument("--frame-interval", type=float, default=None, metavar="DT",
@@ -44,8 +52,10 @@ def add_parser(subparsers):
     p.add_argument("--log-tracers", type=int, default=None, metavar="K",
                    help="log only tracers 0..K-1 (default all)")
     g = p.add_argument_group("simulation options")
-    g.add_argument("--transient", type=float, default=10.0, metavar="C",
-                   help="collisions per particle discarded before counting (default 10)")
+    g.add_argument("--equilibration", "--transient", type=float, default=10.0, metavar="C",
+                   dest="equilibration",
+                   help="collisions per sphere of the box (with test particles: gas collisions "
+                        "per gas sphere) discarded before counting (default 10)")
     g.add_argument("--cell-size", type=float, default=None, metavar="W",
                    help="cell edge in sigma (default: ~1/4 particle per cell, >= contact distance)")
     g.add_argument("--rescale-fraction", type=float, default=0.5, metavar="F",
@@ -65,8 +75,9 @@ def add_parser(subparsers):
 
 
 # EDMDParameters fields that are options of the same name: their messages name the option
-OPTION_FIELDS = ("particles", "density", "tracer_fraction", "tracer_collisions", "transient",
-                 "cell_size", "rescale_fraction", "tc", "max_lag", "msd_max_collisions")
+OPTION_FIELDS = ("particles", "density", "tracers", "tracer_fraction", "tracer_model",
+                 "tracer_collisions", "equilibration", "cell_size", "rescale_fraction", "tc",
+                 "max_lag", "msd_max_collisions")
 
 
 def build_parameters(args):
@@ -92,21 +103,46 @@ def build_parameters(args):
     msd = args.msd_max_collisions if args.msd_max_collisions is not None else 2 * max_lag
     if msd < 1:
         raise UsageError(f"--msd-max-collisions must be >= 1; got {msd}")
+    fields = dict(density=args.density, tracer_collisions=per_replica,
+                  equilibration=args.equilibration, cell_size=args.cell_size,
+                  rescale_fraction=args.rescale_fraction, tc=args.tc,
+                  allow_unstable=args.allow_unstable, max_lag=max_lag, msd_max_collisions=msd)
     try:
-        params = EDMDParameters(
-            alpha=args.alpha, alpha0=alpha0, mass_ratio=args.mass_ratio,
-            size_ratio=args.size_ratio, particles=args.particles, density=args.density,
-            tracer_fraction=args.tracer_fraction, tracer_collisions=per_replica,
-            transient=args.transient, cell_size=args.cell_size,
-            rescale_fraction=args.rescale_fraction, tc=args.tc,
-            allow_unstable=args.allow_unstable, max_lag=max_lag, msd_max_collisions=msd)
+        if args.tracers is None:
+            params = EDMDParameters.from_fraction(
+                args.alpha, alpha0, args.mass_ratio, args.size_ratio, particles=args.particles,
+                tracer_fraction=args.tracer_fraction, tracer_model=args.tracer_model, **fields)
+        else:
+            params = _with_tracer_count(args, alpha0, fields)
     except ValueError as exc:
-        raise UsageError(in_option_names(str(exc), OPTION_FIELDS)) from None
+        text = str(exc).replace("gas_particles", "particles")
+        if args.tracer_fraction is not None:  # the count came from the fraction
+            text = text.replace("tracers=", f"tracer_fraction={args.tracer_fraction:g} gives ", 1)
+        raise UsageError(in_option_names(text, OPTION_FIELDS)) from None
     if params.collisions_per_tracer < 1:
         raise UsageError(f"--tracer-collisions {total} over {args.replicas} replicas gives less than "
-                         f"one collision per tracer ({params.n_tracers} tracers per replica): ask "
-                         f"for at least {params.n_tracers * args.replicas}")
+                         f"one collision per tracer ({params.tracers} tracers per replica): ask "
+                         f"for at least {params.tracers * args.replicas}")
     return params, total
+
+
+def _with_tracer_count(args, alpha0, fields):
+    """EDMDParameters for --tracers N_T: N_T test particles beside --particles gas spheres, or
+    N_T of the --particles spheres real tracers."""
+    from edmd import EDMDParameters
+
+    if args.tracers < 1:
+        raise UsageError(f"--tracers must be >= 1; got {args.tracers}")
+    equal = args.mass_ratio == 1 and args.size_ratio == 1 and alpha0 == args.alpha
+    model = args.tracer_model or ("real" if equal else "test")
+    gas = args.particles
+    if model == "real" and not equal:
+        gas = args.particles - args.tracers
+        if gas < 2:
+            raise UsageError(f"--tracers {args.tracers} leaves fewer than 2 gas spheres of the "
+                             f"--particles {args.particles}: use fewer tracers or more particles")
+    return EDMDParameters(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
+                          gas_particles=gas, tracers=args.tracers, tracer_model=model, **fields)
 
 
 def run(args) -> int:
@@ -117,7 +153,7 @@ def run(args) -> int:
 
     params, total = build_parameters(args)
     log_tracers = None if args.log_tracers is None else list(range(min(args.log_tracers,
-                                                                       params.n_tracers)))
+                                                                       params.tracers)))
     with warnings.catch_warnings():
         if args.quiet or args.json:
             warnings.simplefilter("ignore", ClusteringWarning)
@@ -151,7 +187,8 @@ def format_summary(out: dict, terms: int = 5) -> str:
         f"sigma0/sigma={out['size_ratio']:g}  seed={out['seed']}",
         f"  {out['replicas']} replicas, {out['tracer_collisions']:,} counted tracer collisions "
         f"({out.get('collisions_per_tracer', '?')} per tracer); "
-        f"N={out['particles']} ({out['tracers']} tracers), n sigma^3={out['density']:g}, "
+        f"N={out['particles']} ({out['tracers']} {out.get('tracer_model', 'real')} tracers), "
+        f"n sigma^3={out['density']:g}, "
         f"L={out['box_length']:.1f} (L_c={out['critical_length']:.1f}), cell {out['cell_size']:.2f}",
     ]
     footer = []

@@ -38,7 +38,7 @@ def dsmc_task(params, tracer_collisions: int, replicas: int):
 
 def edmd_task(params, replicas: int, **task_options):
     """(replica task, progress total) of an EDMD point (``task_options``: see :func:`edmd_point`)."""
-    from edmd.replicas import EDMDTask
+    from edmd.point import EDMDTask
 
     task = EDMDTask(params, **task_options)
     return task, replicas * task.expected_work()
@@ -72,7 +72,7 @@ def summarise_point(method, params, results, seed, tracer_collisions_requested,
                   wall_seconds=None) -> dict:
     """The ``hcs-tracer dsmc|edmd --json`` object of a point from its replica results
     (``wall_seconds`` None: the replicas' summed run time stands for it)."""
-    summarise = importlib.import_module(f"{method}.replicas").summarise
+    summarise = importlib.import_module(method).summarise  # dsmc.summarise, edmd.summarise
     return summarise(params, results, seed=seed, wall_seconds=wall_seconds,
                      tracer_collisions_requested=tracer_collisions_requested)
 

@@ -1,4 +1,4 @@
-"""One EDMD point as independent replicas: the replica task and the summary.
+"""One EDMD point as independent replicas: the replica task, the summary, the box size.
 
 :class:`EDMDTask` runs one replica (picklable, for a process pool) and
 :func:`summarise` combines the replicas into the ``hcs-tracer edmd --json``
@@ -16,7 +16,8 @@ import numpy as np
 from analysis import ReplicaEnsemble, ReplicaResult
 from analysis.ensemble import run_summary
 
-from .simulation import UNITS, EDMDParameters, expected_collisions, simulate
+from .parameters import EDMDParameters
+from .simulation import UNITS, expected_collisions, simulate
 
 __all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag",
            "particles_for_box_fraction", "STABLE_BOX_FRACTION"]
@@ -99,7 +100,8 @@ _NOT_AVERAGED = ("wall_seconds", "collisions", "events", "cell_crossings", "stal
 
 def summarise(params: EDMDParameters, results, *, seed: int, wall_seconds=None,
               tracer_collisions_requested=None, theory=None) -> dict:
-    """The JSON object of ``hcs-tracer edmd --json``: the keys of ``hcs-tracer dsmc`` plus EDMD ones.
+    """The JSON object of ``hcs-tracer edmd --json``: the keys of ``hcs-tracer dsmc`` plus
+    EDMD ones.
 
     ``results``: the replicas' :class:`analysis.ReplicaResult` in replica order.
     Lengths are reported in units of the Maxwell mean free path of the gas
@@ -130,9 +132,11 @@ def summarise(params: EDMDParameters, results, *, seed: int, wall_seconds=None,
     out.update({
         "density": p.density,
         "particles": int(p.particles),
-        "tracers": p.n_tracers,
+        "tracers": p.tracers,
         "gas_particles": p.gas_particles,
-        "tracer_fraction": 1.0 if p.equal_tracer else p.n_tracers / p.particles,
+        "tracer_model": p.tracer_model,
+        # real: tracers / spheres of the box (1: every gas particle); test: tracers / N_gas
+        "tracer_fraction": p.tracer_fraction,
         "box_length": p.box_length,
         "critical_length": p.critical_length,
         "cell_size": scal[0]["cell_size"],

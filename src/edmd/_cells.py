@@ -1,0 +1,143 @@
+"""Cell lists and cell crossings of the EDMD event loop (private).
+
+A cubic grid of M^3 cells of edge w = L/M >= the largest contact distance, so
+every pair that can touch before one of them leaves its cell lies in the 27
+cells around either.  Each cell holds a doubly linked list of its particles
+(``head`` per cell, ``nxt`` / ``prv`` per particle; -1 ends a list); a
+particle's cell coordinates and linear index (cx M + cy) M + cz are in its
+event row ``IE[i, E_CELL:E_CELL + 4]``.  Invariant: a particle is in exactly
+the list of the cell that contains its position at its own time, between its
+crossings (a crossing event moves it to the neighbour cell at the moment it
+reaches the face).
+
+The exit time of ``exit_time`` is branch-free (the signs of v are
+unpredictable): it takes the face of each axis from the sign of v with
+selects, with the operands of the branchy formula, so the results are the same
+bit for bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import inline, kernel
+from ._layout import E_CELL, P_T, P_V
+
+@kernel
+def cell_index(x, w, m):
+    c = int(x / w)
+    if c < 0:
+        c = 0
+    elif c >= m:
+        c = m - 1
+    return c
+
+
+@kernel
+def build_cells(P, w, m, IE, head, nxt, prv):
+    head[:] = -1
+    n = P.shape[0]
+    for i in range(n):
+        cx = cell_index(P[i, 0], w, m)
+        cy = cell_index(P[i, 1], w, m)
+        cz = cell_index(P[i, 2], w, m)
+        c = (cx * m + cy) * m + cz
+        IE[i, E_CELL] = cx
+        IE[i, E_CELL + 1] = cy
+        IE[i, E_CELL + 2] = cz
+        IE[i, E_CELL + 3] = c
+        prv[i] = -1
+        h = head[c]
+        nxt[i] = h
+        if h >= 0:
+            prv[h] = i
+        head[c] = i
+
+
+@inline
+def cell_remove(i, c, head, nxt, prv):
+    p = prv[i]
+    nx = nxt[i]
+    if p >= 0:
+        nxt[p] = nx
+    else:
+        head[c] = nx
+    if nx >= 0:
+        prv[nx] = p
+
+
+@inline
+def cell_insert(i, c, IE, head, nxt, prv):
+    IE[i, E_CELL + 3] = c
+    prv[i] = -1
+    h = head[c]
+    nxt[i] = h
+    if h >= 0:
+        prv[h] = i
+    head[c] = i
+
+
+
+@inline
+def exit_time(i, t, P, IE, w):
+    """Time from t to the exit of ``i`` from its cell, and the face code axis*2 + (v > 0)."""
+    dti = t - P[i, P_T]
+    best = np.inf
+    code = -1
+    # branch-free (the signs of v are unpredictable): the same operands as
+    # ((cc + 1) w - x)/v for v > 0, (cc w - x)/v for v < 0, no exit for v = 0
+    for a in range(3):
+        cc = np.int64(IE[i, E_CELL + a])
+        v = P[i, P_V + a]
+        x = P[i, a] + v * dti
+        up = np.int64(v > 0.0)
+        tau = ((cc + up) * w - x) / v
+        tau = np.inf if v == 0.0 else tau
+        tau = 0.0 if tau < 0.0 else tau
+        better = tau < best
+        best = tau if better else best
+        code = 2 * a + up if better else code
+    return best, code
+
+
+
+@inline
+def cross_face(i, t, face, P, img, IE, head, nxt, prv, m, L):
+    """Move ``i`` through the face ``face`` (axis*2 + (v > 0)) of its cell at time t.
+
+    Advances it to t, wraps it into the box (counting the image), and moves it
+    to the neighbour cell's list.  The linear index (cx m + cy) m + cz moves by
+    +-1, +-m or +-m^2 (periodic wrap): no division, and no branch on the
+    (unpredictable) direction.
+    """
+    a = face >> 1
+    up = face & 1
+    ca = IE[i, E_CELL + a]
+    c = IE[i, E_CELL + 3]
+    stride = 1 if a == 2 else (m if a == 1 else m * m)
+    step = 2 * up - 1
+    ca += step
+    c += step * stride
+    wrap = 0
+    if ca == m:
+        ca = 0
+        c -= m * stride
+        wrap = 1
+    elif ca < 0:
+        ca = m - 1
+        c += m * stride
+        wrap = -1
+    dt = t - P[i, P_T]
+    P[i, 0] += P[i, 4] * dt
+    P[i, 1] += P[i, 5] * dt
+    P[i, 2] += P[i, 6] * dt
+    P[i, P_T] = t
+    if wrap != 0:
+        if wrap > 0:
+            P[i, a] -= L
+        else:
+            P[i, a] += L
+        img[i, a] += wrap
+    cell_remove(i, IE[i, E_CELL + 3], head, nxt, prv)
+    IE[i, E_CELL + a] = ca
+    cell_insert(i, c, IE, head, nxt, prv)

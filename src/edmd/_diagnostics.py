@@ -1,0 +1,90 @@
+"""Diagnostics of the EDMD state that do not change it (private): energies, positions at a
+time, the closest pair, density fluctuations."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import allocating, kernel
+
+
+@kernel
+def kinetic_energies(vel, mass, kind):
+    """(gas, distinct tracers): the kinetic energies of the two kinds of sphere."""
+    eg = 0.0
+    et = 0.0
+    for i in range(vel.shape[0]):
+        e = 0.5 * mass[i] * (vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
+        if kind[i] == 1:
+            et += e
+        else:
+            eg += e
+    return eg, et
+
+
+@kernel
+def positions_at(t, pos, vel, tloc, img, L, out_pos, out_img):
+    """Positions of all particles at time t, wrapped into [0, L), with matching image flags."""
+    for i in range(pos.shape[0]):
+        dt = t - tloc[i]
+        for a in range(3):
+            x = pos[i, a] + vel[i, a] * dt
+            k = math.floor(x / L)
+            out_pos[i, a] = x - k * L
+            if out_pos[i, a] >= L:  # x - k L can round up to L
+                out_pos[i, a] -= L
+                k += 1
+            out_img[i, a] = img[i, a] + k
+
+
+@allocating
+def min_gap(t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L):
+    """Smallest |r_ij| / sigma_ij - 1 over interacting pairs in neighbouring cells, and the pair."""
+    gmin = np.inf
+    bi = -1
+    bj = -1
+    n = pos.shape[0]
+    for i in range(n):
+        cx = cell[i, 0]
+        cy = cell[i, 1]
+        cz = cell[i, 2]
+        xi = pos[i] + vel[i] * (t - tloc[i])
+        for dx in range(-1, 2):
+            for dy in range(-1, 2):
+                for dz in range(-1, 2):
+                    nc = (((cx + dx) % m) * m + (cy + dy) % m) * m + (cz + dz) % m
+                    j = head[nc]
+                    while j >= 0:
+                        if j > i and not (kind[i] == 1 and kind[j] == 1):
+                            xj = pos[j] + vel[j] * (t - tloc[j])
+                            d = xj - xi
+                            d -= L * np.rint(d / L)
+                            r = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+                            gap = r / (rad[i] + rad[j]) - 1.0
+                            if gap < gmin:
+                                gmin = gap
+                                bi = i
+                                bj = j
+                        j = nxt[j]
+    return gmin, bi, bj
+
+
+@allocating
+def occupancy_variance_ratio(x, L, grid):
+    """Variance / mean of particle counts on a grid^3 coarse mesh (1 for an ideal gas)."""
+    counts = np.zeros(grid * grid * grid)
+    w = L / grid
+    for i in range(x.shape[0]):
+        c0 = min(int(x[i, 0] / w), grid - 1)
+        c1 = min(int(x[i, 1] / w), grid - 1)
+        c2 = min(int(x[i, 2] / w), grid - 1)
+        counts[(c0 * grid + c1) * grid + c2] += 1.0
+    mean = x.shape[0] / counts.shape[0]
+    var = 0.0
+    for c in range(counts.shape[0]):
+        var += (counts[c] - mean) ** 2
+    var /= counts.shape[0]
+    return var / mean
+
