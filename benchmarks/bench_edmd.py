@@ -1,7 +1,9 @@
-"""EDMD throughput: collisions and events per second per core, and the cell-size scan.
+"""EDMD throughput: collisions and events per second per core, the cell-size scan, and the
+test-particle scan.
 
     .venv/bin/python benchmarks/bench_edmd.py            # N = 32000, alpha = 0.9, n = 0.01 and 0.05
     .venv/bin/python benchmarks/bench_edmd.py --quick    # fewer collisions, smaller scan
+    .venv/bin/python benchmarks/bench_edmd.py --tracer-scan 0.25 0.5 1 2 4   # test particles
 
 Each measurement: one replica in this process (one core), initial transient of
 1 collision per particle (not timed; includes Numba compilation on a cold
@@ -13,9 +15,17 @@ date, command, machine and load average (the machine may be shared: say so).
 
 Per density, a cost model is fitted to the cell-size scan (``cost_model``: CPU time per
 collision = b * events + c * pair candidates) and extrapolated to its best cell size; when
-that is below the issue's target it also prints the event cost b, or the candidate cost c,
+that is below the target it also prints the event cost b, or the candidate cost c,
 the target would need.  It says where a rate comes from, and it is only as good as the scan
 is steady.
+
+``--tracer-scan X ...``: test-particle tracers at N_gas = 32000, n sigma^3 = 0.01,
+alpha = alpha0 = 0.8, m0/m = 2 (sigma0 = sigma), X N_gas of them, against the same gas
+without tracers, all in this process and measured in alternating rounds of ``--collisions``
+gas collisions each (CPU time, paired: the host's speed drifts between minutes).  The
+figure of merit is tracer collisions per CPU second over the gas-only run's collisions per
+CPU second (target >= 0.5); with ``--accumulate`` the rows also go through a
+TracerAccumulator (timed apart, and in the total).
 """
 
 from __future__ import annotations
@@ -32,7 +42,8 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from edmd import EDMDParameters, EDMDSimulation
+from analysis import TracerAccumulator
+from edmd import EDMDParameters, EDMDSimulation, memory_estimate
 from edmd import _layout as S
 
 RESULTS = Path(__file__).resolve().parent / "results" / "edmd.json"
@@ -135,17 +146,94 @@ def cost_model(rows, target=None):
 
 
 def _state_bytes(st):
-    """Bytes of the state arrays, views of memory already counted (``TE`` in ``IE``) once."""
-    seen, total = [], 0
-    for f in vars(st):
-        a = getattr(st, f)
-        if not hasattr(a, "nbytes"):
-            continue
-        if any(np.shares_memory(a, b) for b in seen):
-            continue
-        seen.append(a)
-        total += a.nbytes
-    return int(total)
+    """Bytes of the state arrays (``EDMDState.nbytes``)."""
+    return st.nbytes
+
+
+#: The test-particle target: N_gas, density, alpha = alpha0, m0/m and the ratio to reach.
+TRACER_CASE = dict(gas_particles=32000, density=0.01, alpha=0.8, mass_ratio=2.0)
+TRACER_TARGET = 0.5
+
+
+def tracer_scan(fractions, collisions, rounds, accumulate, seed=1):
+    """Rows of the test-particle scan: per fraction X, the median over ``rounds`` of tracer
+    collisions per CPU second, and the gas-only run's collisions per CPU second beside it."""
+    c = TRACER_CASE
+    runs = []
+    for x in [0.0] + list(fractions):
+        p = EDMDParameters(alpha=c["alpha"], alpha0=c["alpha"], mass_ratio=c["mass_ratio"],
+                           gas_particles=c["gas_particles"], density=c["density"],
+                           tracers=int(round(x * c["gas_particles"])), tracer_model="test",
+                           tracer_collisions=1)
+        sim = EDMDSimulation(p, seed)
+        sim.advance(gas_collisions=c["gas_particles"] // 2)
+        acc = TracerAccumulator(p.tracers, max_lag=p.max_lag,
+                                msd_max_collisions=p.msd_max_collisions) if (
+            accumulate and p.tracers) else None
+        runs.append({"x": x, "params": p, "sim": sim, "acc": acc, "rounds": []})
+    for r in range(rounds + 1):   # round 0 is a warm-up; alternate the order of the runs
+        for run in (runs if r % 2 == 0 else runs[::-1]):
+            sim, acc = run["sim"], run["acc"]
+            spent = [0.0]
+
+            def consume(chunk, tphys, acc=acc, spent=spent):
+                t = time.process_time()
+                acc.accumulate(chunk)
+                spent[0] += time.process_time() - t
+
+            c0 = sim.state.counters.copy()
+            t0 = time.process_time()
+            sim.advance(gas_collisions=sim.gas_collisions + collisions,
+                        on_events=consume if acc is not None else None)
+            cpu = time.process_time() - t0
+            d = sim.state.counters - c0
+            if r > 0:
+                run["rounds"].append((cpu, spent[0], int(d[S.C_COLL_GG]), int(d[S.C_COLL_TG]),
+                                      int(d[S.C_EVENTS]), int(d[S.C_T_EVENTS]),
+                                      int(d[S.C_T_CROSS]), int(d[S.C_T_RETESTS])))
+    gas = np.array(runs[0]["rounds"], float)
+    gas_rate = float(np.median(gas[:, 2] / gas[:, 0]))
+    rows = [{"kind": "gas only", "tracers": 0, "gas_collisions_per_cpu_second": gas_rate,
+             "rounds": rounds, "collisions_per_round": collisions}]
+    for run in runs[1:]:
+        a = np.array(run["rounds"], float)
+        tot = a.sum(axis=0)
+        rate = a[:, 3] / a[:, 0]
+        loop_rate = a[:, 3] / (a[:, 0] - a[:, 1])
+        rows.append({
+            "kind": "test particles", "tracer_fraction": run["x"],
+            "tracers": run["params"].tracers,
+            "tracer_collisions_per_cpu_second": float(np.median(rate)),
+            "ratio_to_gas_only": float(np.median(rate)) / gas_rate,
+            "loop_tracer_collisions_per_cpu_second": float(np.median(loop_rate)),
+            "accumulator_share": float(tot[1] / tot[0]),
+            "gas_collisions_per_cpu_second": float(np.median(a[:, 2] / a[:, 0])),
+            "tracer_collisions_per_gas_collision": float(tot[3] / tot[2]),
+            "tracer_events_per_tracer_collision": float(tot[5] / tot[3]),
+            "tracer_crossings_per_tracer_collision": float(tot[6] / tot[3]),
+            "retests_per_gas_collision": float(tot[7] / tot[2]),
+            "memory_estimate_bytes": memory_estimate(run["params"]),
+            "state_bytes": run["sim"].state.nbytes})
+    return rows
+
+
+def print_tracer_scan(rows, accumulate):
+    print(f"gas only (N_gas = {TRACER_CASE['gas_particles']}): "
+          f"{rows[0]['gas_collisions_per_cpu_second'] / 1e3:.1f} k collisions/cpu-s")
+    print(f"{'x':>5} {'tracers':>8} {'tr coll/cpu-s':>13} {'ratio':>6} {'loop only':>9} "
+          f"{'acc share':>9} {'tr/gas coll':>11} {'ev/tr coll':>10} {'retest/gas':>10} "
+          f"{'MiB':>6}")
+    for r in rows[1:]:
+        print(f"{r['tracer_fraction']:>5g} {r['tracers']:>8} "
+              f"{r['tracer_collisions_per_cpu_second'] / 1e3:>11.1f} k "
+              f"{r['ratio_to_gas_only']:>6.3f} {r['loop_tracer_collisions_per_cpu_second'] / 1e3:>7.1f} k "
+              f"{r['accumulator_share'] if accumulate else float('nan'):>9.3f} "
+              f"{r['tracer_collisions_per_gas_collision']:>11.2f} "
+              f"{r['tracer_events_per_tracer_collision']:>10.2f} "
+              f"{r['retests_per_gas_collision']:>10.1f} {r['memory_estimate_bytes'] / 2**20:>6.0f}")
+    best = max(rows[1:], key=lambda r: r["ratio_to_gas_only"])
+    print(f"best: {best['tracers']} test particles ({best['tracer_fraction']:g} N_gas), "
+          f"ratio {best['ratio_to_gas_only']:.3f} (target >= {TRACER_TARGET})")
 
 
 def main(argv=None):
@@ -160,9 +248,21 @@ def main(argv=None):
                     help="rounds over the scan; the fastest run of each cell size is kept")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-save", action="store_true")
+    ap.add_argument("--tracer-scan", type=float, nargs="+", default=None, metavar="X",
+                    help="the test-particle scan instead: X N_gas test particles per run")
+    ap.add_argument("--accumulate", action="store_true",
+                    help="tracer scan: feed the rows to a TracerAccumulator as simulate() does")
     a = ap.parse_args(argv)
     if a.repeat < 1:
         ap.error(f"--repeat must be >= 1; got {a.repeat}")
+    if a.tracer_scan is not None:
+        if any(not (x > 0) for x in a.tracer_scan):
+            ap.error(f"--tracer-scan fractions must be > 0; got {a.tracer_scan}")
+        load0 = os.getloadavg()
+        print(f"EDMD test-particle scan: {TRACER_CASE}, load average {load0}")
+        rows = tracer_scan(a.tracer_scan, a.collisions // 10, max(3, a.repeat), a.accumulate)
+        print_tracer_scan(rows, a.accumulate)
+        return _save(a, rows, [], load0)
     if a.quick:
         a.collisions = 60_000
         a.occupancies = [0.1, 0.25, 1.0]   # three cell sizes: the least the cost model fits
@@ -214,6 +314,11 @@ def main(argv=None):
                      + " or candidates of "
                      + (f"<= {need_c:.1f} ns" if need_c is not None else "(not even at 0 ns)"))
         print(line)
+    return _save(a, rows, models, load0)
+
+
+def _save(a, rows, models, load0):
+    """Append the record of this run to results/edmd.json (unless --no-save)."""
     load1 = os.getloadavg()
     record = {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
               "command": " ".join([os.path.basename(sys.executable), *sys.argv]),

@@ -764,20 +764,453 @@ def test_run_events_arguments_are_the_kernels_parameters_by_name():
     from edmd._loop import run_events, run_events_arguments
 
     p = EDMDParameters(alpha=0.8, alpha0=0.7, mass_ratio=2.0, gas_particles=300, tracers=30,
-                       tracer_model="real", density=0.02, tracer_collisions=10)
+                       density=0.02, tracer_collisions=10)
     sim = EDMDSimulation(p, seed=1)
     buf = sim._buffer
     args = run_events_arguments(sim.state, alpha_gg=0.8, alpha_tg=0.7, t_c=0.25, collapse_dt=1e-7,
                                 collapse_count=50, out=buf, out_tphys=sim._tphys, quota=3,
-                                collision_stop=7, t_stop_md=11.0, t_stop_phys=13.0)
+                                collision_stop=7, gas_collision_stop=5, t_stop_md=11.0,
+                                t_stop_phys=13.0)
     assert list(args) == list(inspect.signature(run_events.py_func).parameters)
     fields = {f.name for f in dataclasses.fields(EDMDState)}
     shared = [name for name in args if name in fields]
-    assert len(shared) >= 20
+    assert len(shared) >= 40
     for name in shared:
-        assert args[name] is getattr(sim.state, name), name
+        assert args[name] is getattr(sim.state, name) or args[name] == getattr(sim.state, name)
+        assert isinstance(args[name], (np.ndarray, int, float)), name
+    assert args["TP"].shape == (30, 8) and args["mass0"] == 2.0
     assert (args["alpha_gg"], args["alpha_tg"], args["t_c"], args["collapse_dt"],
-            args["collapse_count"], args["quota"], args["collision_stop"], args["t_stop_md"],
-            args["t_stop_phys"]) == (0.8, 0.7, 0.25, 1e-7, 50, 3, 7, 11.0, 13.0)
+            args["collapse_count"], args["quota"], args["collision_stop"],
+            args["gas_collision_stop"], args["t_stop_md"],
+            args["t_stop_phys"]) == (0.8, 0.7, 0.25, 1e-7, 50, 3, 7, 5, 11.0, 13.0)
     assert args["out_tracer"] is buf.tracer and args["out_vpost"] is buf.v_post
     assert args["out_tphys"] is sim._tphys and args["n_out_start"] == 0
+
+
+# ------------------------------------------------------------- test-particle tracers
+def _test_particle_run(gas_pos, gas_vel, tr_pos, tr_vel, L, *, alpha=1.0, alpha0=0.7,
+                       mass_ratio=2.0, size_ratio=0.5, cell_size=None):
+    p = EDMDParameters(alpha=alpha, alpha0=alpha0, mass_ratio=mass_ratio, size_ratio=size_ratio,
+                       gas_particles=len(gas_pos), tracers=len(tr_pos), tracer_model="test",
+                       density=len(gas_pos) / L**3, tracer_collisions=10, cell_size=cell_size)
+    return EDMDSimulation(p, 0, positions=gas_pos, velocities=gas_vel,
+                          tracer_positions=tr_pos, tracer_velocities=tr_vel)
+
+
+def _rows_of(sim, **stop):
+    rows = []
+    sim.advance(on_events=lambda ev, tp: rows.append(
+        (ev.tracer.copy(), ev.time.copy(), ev.position.copy(), ev.v_pre.copy(),
+         ev.v_post.copy())), **stop)
+    if not rows:
+        return [np.zeros(0)] * 5
+    return [np.concatenate([r[i] for r in rows]) for i in range(5)]
+
+
+def test_test_particle_takes_the_binary_rule_and_the_gas_does_not_feel_it():
+    # one tracer (m0 = 2, sigma0 = 1/2, alpha0 = 0.7) meets a gas sphere obliquely; the
+    # expected contact time, normal and post-collision velocity are worked out here
+    L = 12.0
+    gas_pos = np.array([[6.0, 6.0, 6.0], [1.0, 1.0, 1.0]])
+    gas_vel = np.array([[0.1, -0.2, 0.05], [0.0, 0.0, 0.01]])
+    tr_pos = np.array([[3.0, 5.7, 6.2]])
+    tr_vel = np.array([[1.0, 0.05, -0.02]])
+    sim = _test_particle_run(gas_pos, gas_vel, tr_pos, tr_vel, L)
+    tracer, time, position, v_pre, v_post = _rows_of(sim, md_time=6.0)
+    s = 0.75                                   # (sigma + sigma0)/2
+    d, u = tr_pos[0] - gas_pos[0], tr_vel[0] - gas_vel[0]
+    b, q = d @ u, d @ d - s * s
+    tc = (-b - math.sqrt(b * b - (u @ u) * q)) / (u @ u)
+    n = (d + u * tc) / s
+    vpost = tr_vel[0] - (1.0 / 3.0) * (1.0 + 0.7) * (u @ n) * n   # m/(m0+m) = 1/3
+    assert tracer.tolist() == [0] and sim.collisions == 1 and sim.gas_collisions == 0
+    assert time[0] == pytest.approx(tc, abs=1e-12)
+    np.testing.assert_allclose(position[0], tr_pos[0] + tr_vel[0] * tc, atol=1e-12)
+    np.testing.assert_array_equal(v_pre[0], tr_vel[0])
+    np.testing.assert_allclose(v_post[0], vpost, atol=1e-14)
+    np.testing.assert_allclose(sim.state.tracer_vel[0], vpost, atol=1e-14)
+    # the gas: velocities untouched bit for bit, positions on their straight lines
+    np.testing.assert_array_equal(sim.state.vel, gas_vel)
+    np.testing.assert_allclose(sim.unwrapped_positions(), gas_pos + gas_vel * 6.0, atol=1e-12)
+    np.testing.assert_allclose(sim.unwrapped_tracer_positions()[0],
+                               tr_pos[0] + tr_vel[0] * tc + vpost * (6.0 - tc), atol=1e-12)
+    # m/(m0+m)(1+alpha0) = 0.567 < 1: the pair still approaches and the tracer passes
+    # through the sphere (overlapping, explained by the collision) without a second one
+    assert (u @ n) * (1.0 - 1.7 / 3.0) < 0
+    assert sim.tracer_overlaps()[:2] == (0, 0)
+
+
+def test_a_gas_collision_that_turns_a_sphere_into_a_tracer_is_seen_at_once():
+    # Gas sphere A hits B head-on along y at t = 3 (elastic, equal masses: B leaves at
+    # speed 1 along +y); B then meets the slow tracer at y = 10 at t = 7.25/0.999.  The
+    # tracer's own next event is a crossing thousands of time units away, so only the
+    # re-prediction of the tracers around B after its collision can find the contact.
+    L = 15.0
+    gas_pos = np.array([[7.5, 1.0, 7.5], [7.5, 5.0, 7.5], [1.0, 13.0, 1.0]])
+    gas_vel = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1e-3]])
+    tr_pos = np.array([[7.5, 10.0, 7.5]])
+    tr_vel = np.array([[0.0, 1e-3, 0.0]])
+    sim = _test_particle_run(gas_pos, gas_vel, tr_pos, tr_vel, L, cell_size=4.9)
+    assert sim.state.TTE[0, S.T_EV] > 1000.0
+    _, time, _, v_pre, v_post = _rows_of(sim, md_time=9.0)
+    assert sim.gas_collisions == 1 and time.size == 1
+    assert time[0] == pytest.approx(7.25 / 0.999, abs=1e-12)
+    # head-on along y: g.n = (1e-3 - 1) (n = -y, from the sphere to the tracer)
+    np.testing.assert_allclose(v_post[0], [0.0, 1e-3 + (1.0 / 3.0) * 1.7 * 0.999, 0.0],
+                               atol=1e-14)
+
+
+def test_a_gas_sphere_crossing_into_a_tracers_neighbourhood_is_tested_against_it():
+    # B flies along +y from cell 0 of 5; the tracer at rest-ish sits in cell 4, out of
+    # reach of B's scans until B enters cell 3 (15 < y): the crossing's re-prediction of
+    # the tracers ahead of B must find the contact at y = 22.5 - 0.75
+    L = 25.0
+    gas_pos = np.array([[12.5, 2.5, 12.5], [2.0, 20.0, 2.0]])
+    gas_vel = np.array([[0.0, 1.0, 0.0], [1e-3, 0.0, 0.0]])
+    tr_pos = np.array([[12.5, 22.5, 12.5]])
+    tr_vel = np.array([[2e-4, 0.0, 0.0]])
+    sim = _test_particle_run(gas_pos, gas_vel, tr_pos, tr_vel, L, cell_size=4.9)
+    _, time, _, _, _ = _rows_of(sim, md_time=25.0)
+    # contact: |(12.5 + 2e-4 t - 12.5, 22.5 - 2.5 - t, 0)| = 0.75
+    t = 19.25 - 0.0
+    for _ in range(50):   # Newton on f(t) = (2e-4 t)^2 + (20 - t)^2 - 0.75^2
+        f = (2e-4 * t) ** 2 + (20.0 - t) ** 2 - 0.5625
+        t -= f / (2 * 4e-8 * t - 2 * (20.0 - t))
+    assert time.size == 1 and time[0] == pytest.approx(t, abs=1e-10)
+    assert sim.state.counters[S.C_T_RETESTS] > 0
+
+
+def _reference_test_particles(x, v, xt, vt, L, alpha0, m0, r0, n_events):
+    """Brute force: every gas pair and every tracer-gas pair over all images, the earliest
+    first; elastic equal gas spheres; a tracer collides only from outside (a gas pair at
+    round-off overlap collides at once) and not again with the sphere of its last collision
+    until that sphere collides.  Returns the events."""
+    shifts = L * np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1)
+                           for k in (-1, 0, 1)])
+    ng, nt = len(x), len(xt)
+    count = np.zeros(ng, int)
+    excl = [(-1, -1)] * nt
+    t = 0.0
+    log = []
+
+    def earliest(d, u, s, touch):
+        b = np.einsum("ij,ij->i", d, u)
+        q = np.einsum("ij,ij->i", d, d) - s * s
+        disc = b * b - np.einsum("ij,ij->i", u, u) * q
+        ok = (b < 0) & (disc > 0) & (q > -touch * s * s)   # touch 0: from outside only
+        tau = np.where(ok, q / (-b + np.sqrt(np.where(ok, disc, 0.0))), np.inf)
+        return np.maximum(tau, 0.0)
+
+    for _ in range(n_events):
+        best, what = np.inf, None
+        for a in range(ng - 1):
+            for shift in shifts:
+                d = x[a + 1:] - x[a]
+                d -= L * np.rint(d / L) + shift
+                tau = earliest(d, v[a + 1:] - v[a], 1.0, np.inf)
+                k = int(np.argmin(tau))
+                if tau[k] < best:
+                    best, what = tau[k], ("gas", a, a + 1 + k)
+        for k in range(nt):
+            for shift in shifts:
+                d = x - xt[k]
+                d -= L * np.rint(d / L) + shift
+                tau = earliest(d, v - vt[k], 0.5 + r0, 0.0)
+                j0, c0 = excl[k]
+                if j0 >= 0 and count[j0] == c0:
+                    tau[j0] = np.inf
+                j = int(np.argmin(tau))
+                if tau[j] < best:
+                    best, what = tau[j], ("tracer", k, j)
+        x += v * best
+        xt += vt * best
+        t += best
+        kind, a, b = what
+        if kind == "gas":
+            d = x[a] - x[b]
+            d -= L * np.rint(d / L)
+            n = d / np.linalg.norm(d)
+            dv = np.dot(v[a] - v[b], n) * n
+            v[a] -= dv
+            v[b] += dv
+            count[a] += 1
+            count[b] += 1
+            log.append((t, "gas", a, b, None))
+        else:
+            d = xt[a] - x[b]
+            d -= L * np.rint(d / L)
+            n = d / np.linalg.norm(d)
+            vt[a] = vt[a] - (1.0 / (1.0 + m0)) * (1.0 + alpha0) * np.dot(vt[a] - v[b], n) * n
+            excl[a] = (b, count[b])
+            log.append((t, "tracer", a, b, vt[a].copy()))
+    return log, x, v, xt, vt
+
+
+def test_test_particles_follow_a_brute_force_reference():
+    # 30 elastic gas spheres and 25 test particles (m0 = 2 m, sigma0 = sigma/2, alpha0 = 0.6)
+    # against the O(N^2) reference above: same sequence of tracer collisions (times, tracers,
+    # post-collision velocities), gas-gas collisions and final state, to round-off.  Most
+    # tracer collisions leave the pair approaching (the sphere does not recoil), so the
+    # tracers pass through spheres and the exclusion rule is exercised.
+    L = 12.0
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, gas_particles=30, density=30 / L**3,
+                       tracer_collisions=10, cell_size=3.0)
+    gas = EDMDSimulation(p, seed=8)
+    x, v = gas.unwrapped_positions(), gas.state.vel.copy()
+    rng = np.random.default_rng(2)
+    xt = []
+    while len(xt) < 25:
+        y = rng.random(3) * L
+        d = x - y
+        d -= L * np.rint(d / L)
+        if np.all(np.einsum("ij,ij->i", d, d) > 0.75 ** 2):
+            xt.append(y)
+    xt = np.array(xt)
+    vt = rng.normal(size=(25, 3)) / math.sqrt(2.0)
+    sim = _test_particle_run(x, v, xt, vt, L, alpha0=0.6, cell_size=3.0)
+    n_events = 45
+    log, x1, v1, xt1, vt1 = _reference_test_particles(x.copy(), v.copy(), xt.copy(), vt.copy(),
+                                                      L, 0.6, 2.0, 0.25, n_events)
+    tracer, time, _, _, v_post = _rows_of(sim, collisions=n_events)
+    ref = [e for e in log if e[1] == "tracer"]
+    assert sim.collisions == n_events and len(ref) == time.size >= 15
+    assert sim.gas_collisions == sum(e[1] == "gas" for e in log) >= 10
+    np.testing.assert_allclose(time, [e[0] for e in ref], rtol=1e-9)
+    assert tracer.tolist() == [e[2] for e in ref]
+    np.testing.assert_allclose(v_post, [e[4] for e in ref], atol=1e-8)
+    sim.advance(md_time=log[-1][0])  # both at the time of the last collision
+    np.testing.assert_allclose(sim.unwrapped_positions(), x1, atol=1e-8)
+    np.testing.assert_allclose(sim.unwrapped_tracer_positions(), xt1, atol=1e-8)
+    np.testing.assert_allclose(sim.state.vel, v1, atol=1e-8)
+    np.testing.assert_allclose(sim.state.tracer_vel, vt1, atol=1e-8)
+    overlapping, unexplained = sim.tracer_overlaps()[:2]
+    assert unexplained == 0
+
+
+def _gas_state(sim):
+    st = sim.state
+    c, g = st.counters, st.g
+    return {"P": st.P, "img": st.img, "IE": st.IE, "count": st.count, "t_last": st.t_last,
+            "fast": st.fast, "QI": st.QI, "sh_id": st.sh_id, "sh_key": st.sh_key,
+            "counters": c[[S.C_COLL_GG, S.C_CROSS, S.C_STALE, S.C_RESCALES, S.C_FULL_SCANS]],
+            "g": g[[S.G_E_GAS, S.G_LAMBDA, S.G_TM0, S.G_TP0, S.G_VIRIAL, S.G_INT_E_GAS,
+                    S.G_INT_SQRT_E, S.G_Q_T0, S.G_Q_INV]]}
+
+
+@pytest.mark.parametrize("gas_collisions", [60_000, pytest.param(1_000_000, marks=pytest.mark.slow)])
+def test_the_gas_runs_bit_for_bit_the_same_with_and_without_test_particles(gas_collisions):
+    # The gas never reads a test particle and the tracers draw from their own random stream,
+    # so the gas's whole state -- positions, velocities, events, queue, counters, rescales
+    # (alpha = 0.7: many) -- is identical, bit for bit, with 0 and with 3 N_gas tracers.
+    n = 1000 if gas_collisions < 10**6 else 4000
+    states = []
+    for tracers in (0, 3 * n):
+        p = EDMDParameters(alpha=0.7, alpha0=0.6, mass_ratio=2.0, size_ratio=0.5,
+                           gas_particles=n, tracers=tracers, tracer_model="test", density=0.02,
+                           tracer_collisions=10)
+        sim = EDMDSimulation(p, seed=3)
+        while sim.gas_collisions < gas_collisions:   # in pieces, as simulate() runs
+            sim.advance(gas_collisions=min(gas_collisions, sim.gas_collisions + 7919))
+        states.append(_gas_state(sim))
+        if tracers:
+            assert sim.collisions - sim.gas_collisions > gas_collisions  # they did collide
+            sim.check_overlaps()
+    assert states[0]["counters"][3] >= 5   # rescales
+    for key in states[0]:
+        np.testing.assert_array_equal(states[0][key], states[1][key], err_msg=key)
+
+
+def test_elastic_test_particles_come_to_the_gas_temperature_without_changing_it():
+    # Elastic gas and tracers (m0 = 2 m, sigma0 = sigma/2): the binary rule satisfies
+    # detailed balance, so a test particle's velocities are Maxwellian at the gas
+    # temperature, T0/T = 1 exactly, started from T0 = 3 T here; the gas energy is conserved
+    # (the gas does not feel the tracers) and no tracer is inside a sphere unexplained.
+    p = EDMDParameters(alpha=1.0, alpha0=1.0, mass_ratio=2.0, size_ratio=0.5,
+                       gas_particles=500, tracers=2000, density=0.02, tracer_collisions=10)
+    start = EDMDSimulation(p, seed=4)
+    sim = EDMDSimulation(p, seed=4, tracer_positions=start.tracer_positions()[0],
+                         tracer_velocities=start.state.tracer_vel * math.sqrt(3.0))
+    e_gas = sim.kinetic_energy()
+    assert p.tracer_model == "test" and e_gas == start.kinetic_energy()
+    ratios = []
+    for step in range(31):
+        sim.advance(gas_collisions=sim.gas_collisions + (100 if step == 0 else 2500))
+        # T0/T of the snapshot: the gas's T from its (conserved) energy, dof 3 (N - 1)
+        t0 = 2.0 * sim.tracer_kinetic_energy() / (3 * p.tracers)
+        t_gas = 2.0 * e_gas / (3 * (p.gas_particles - 1))
+        ratios.append(t0 / t_gas)
+        if step % 10 == 9:
+            sim.check_overlaps()
+    assert ratios[0] > 2.5                         # still hot after 0.2 collisions per tracer
+    late = np.array(ratios[11:])                   # 20 snapshots, ~6 collisions per tracer apart
+    se = math.sqrt(2.0 / (3 * p.tracers)) / math.sqrt(late.size)   # chi^2 of 3 N_t dof
+    assert abs(late.mean() - 1.0) < 4 * se, (late.mean(), se)
+    assert abs(sim.kinetic_energy() / e_gas - 1.0) < 1e-11
+    assert sim.state.counters[S.C_RESCALES] == 0
+
+
+def test_failure_modes_with_test_particles():
+    # L > L_c is refused for either model; a collapsing gas is caught with test particles
+    # present (three gas spheres in a line, alpha < 7 - 4 sqrt 3, McNamara and Young); a
+    # tracer that would start inside a gas sphere is refused
+    for model in ("test", "real"):
+        with pytest.raises(ValueError, match="critical size L_c"):
+            EDMDParameters(alpha=0.7, alpha0=0.7, mass_ratio=2.0, gas_particles=30_000,
+                           density=0.05, tracer_model=model)
+    L = 10.0
+    p = EDMDParameters(alpha=0.05, alpha0=0.05, mass_ratio=2.0, gas_particles=3,
+                       tracers=1, density=3 / L**3, tracer_collisions=10)
+    gas = np.array([[2.0, 5, 5], [3.5, 5, 5], [5.0, 5, 5]])
+    vel = np.array([[1.0, 0, 0], [0, 0, 0], [-1.0, 0, 0]])
+    sim = EDMDSimulation(p, 0, positions=gas, velocities=vel,
+                         tracer_positions=[[8.0, 8.0, 8.0]], tracer_velocities=[[0.1, 0, 0]])
+    with pytest.raises(InelasticCollapseError, match="--tc"):
+        sim.advance(collisions=50_000, md_time=50.0)
+    with pytest.raises(ValueError, match="tracer_positions: test particle 0 starts inside"):
+        EDMDSimulation(p, 0, positions=gas, velocities=vel,
+                       tracer_positions=[[3.6, 5.0, 5.0]], tracer_velocities=[[0.1, 0, 0]])
+
+
+def test_tracer_models_parameters_and_their_bad_input():
+    distinct = dict(alpha=0.8, alpha0=0.8, mass_ratio=2.0, density=0.01)
+    p = EDMDParameters(**distinct, gas_particles=1000)
+    assert (p.tracer_model, p.tracers, p.particles, p.test_particles) == ("test", 1000, 1000, 1000)
+    assert p.to_dict()["tracer_model"] == "test" and p.tracer_fraction == 1.0
+    r = EDMDParameters(**distinct, gas_particles=990, tracer_model="real")
+    assert (r.tracers, r.particles, r.box_tracers, r.test_particles) == (10, 1000, 10, 0)
+    # --tracer-fraction: of the box for real tracers, per gas sphere for test particles
+    assert EDMDParameters.from_fraction(0.8, 0.8, 2.0, particles=1000, tracer_fraction=0.05,
+                                        tracer_model="real").tracers == 50
+    t = EDMDParameters.from_fraction(0.8, 0.8, 2.0, particles=1000, tracer_fraction=2.5)
+    assert (t.tracers, t.gas_particles, t.tracer_model) == (2500, 1000, "test")
+    # the equal tracer: every gas particle by default, test particles on request
+    e = EDMDParameters(alpha=0.8, alpha0=0.8, gas_particles=600, tracers=50, tracer_model="test")
+    assert (e.tracers, e.test_particles, e.all_gas_tracers) == (50, 50, False)
+    with pytest.raises(ValueError, match="tracer_model must be 'test' or 'real', got 'virtual'"):
+        EDMDParameters(**distinct, tracer_model="virtual")
+    with pytest.raises(ValueError, match="tracers=50: with the equal tracer and "
+                                         "tracer_model='real' every gas particle is a tracer"):
+        EDMDParameters(alpha=0.8, alpha0=0.8, gas_particles=600, tracers=50)
+    with pytest.raises(ValueError, match="tracer_fraction must be in .0, 1., got 1.5"):
+        EDMDParameters.from_fraction(0.8, 0.8, 2.0, particles=100, tracer_fraction=1.5,
+                                     tracer_model="real")
+    with pytest.raises(ValueError, match="tracer_fraction must be > 0"):
+        EDMDParameters.from_fraction(0.8, 0.8, 2.0, particles=100, tracer_fraction=-1.0)
+    # real tracers that would fill the box; test particles of that size take no volume
+    big = dict(alpha=0.9, alpha0=0.9, size_ratio=8.0, gas_particles=900, tracers=100,
+               density=0.01)
+    # phi = pi/6 (900 + 100 * 8^3) / (900 / 0.01) = 0.3031; tracers 51200/52100 = 98 %
+    with pytest.raises(ValueError, match="packing fraction 0.303 > 0.3.*the tracers fill 98 %"):
+        EDMDParameters(**big, tracer_model="real")
+    assert EDMDParameters(**big).packing_fraction == pytest.approx(math.pi / 6 * 0.01)
+    # a tracer count beyond the machine's memory: the estimate, and what to lower
+    from edmd import machine_memory, memory_estimate
+
+    with pytest.raises(ValueError, match=r"^tracers=1000000000: one replica needs about "
+                                         r"[0-9.]+ GiB \(memory_estimate; [0-9]+ bytes per "
+                                         r"tracer\), more than this machine's .*use fewer tracers"):
+        EDMDParameters(**distinct, tracers=10**9)
+    assert memory_estimate(p) < machine_memory()
+
+
+def test_cli_tracer_model_options_and_their_bad_input(capsys, tmp_path):
+    from hcs_tracer.cli import main
+
+    common = ["edmd", "--alpha", "0.8", "--mass-ratio", "2", "--particles", "300", "--density",
+              "0.02", "--tracer-collisions", "3000", "--replicas", "1", "--workers", "1",
+              "--transient", "1", "--seed", "5", "--json", "--quiet", "--max-lag", "4"]
+    assert main(common + ["--tracers", "150", "--output", str(tmp_path / "run.h5")]) == 0
+    out = strict_json.loads(capsys.readouterr().out)
+    assert out["tracer_model"] == out["parameters"]["tracer_model"] == "test"
+    assert (out["tracers"], out["gas_particles"], out["particles"]) == (150, 300, 300)
+    assert out["tracer_fraction"] == 0.5                       # per gas sphere
+    assert out["parameters"]["equilibration"] == 1.0 and out["tracer_collisions"] == 3000
+    import h5py
+
+    with h5py.File(tmp_path / "run.h5") as f:                 # the run file records the model
+        assert '"tracer_model": "test"' in f.attrs["parameters"]
+    assert main(common + ["--tracer-fraction", "0.1", "--tracer-model", "real"]) == 0
+    out = strict_json.loads(capsys.readouterr().out)
+    assert (out["tracer_model"], out["tracers"], out["gas_particles"]) == ("real", 30, 270)
+    bad = (["--tracer-model", "virtual"], "--tracer-model"),
+    bad += ((["--tracers", "1000000000"], "--tracers=1000000000: one replica needs about"),
+            (["--tracer-fraction", "1e6"], "--tracer-fraction=1e+06 gives tracers=300000000"),
+            (["--tracers", "0"], "--tracers must be >= 1"),
+            (["--tracers", "3", "--tracer-fraction", "0.1"], "--tracer-fraction"),
+            (["--tracer-model", "real", "--tracer-fraction", "0.3", "--size-ratio", "6"],
+             "packing fraction"),
+            (["--tracer-model", "real", "--tracer-fraction", "1.5"], "--tracer-fraction must be"))
+    for extra, message in bad:
+        try:
+            rc = main(common + extra)
+        except SystemExit as exc:   # argparse's own errors (choices, exclusive options)
+            rc = exc.code
+        assert rc == 2, extra
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and message in err and "Traceback" not in err, err
+
+
+def _point_values(params, replicas, seed, keys):
+    """{key: (value, SE)} of an EDMD point; ``ratios`` gives c2/c1 ... c5/c4."""
+    from hcs_tracer.points import edmd_point
+
+    out = edmd_point(params, replicas=replicas, seed=seed, workers=2)
+    values = {}
+    for key in keys:
+        v, se = np.atleast_1d(out[key]), np.atleast_1d(out[key + "_se"])
+        if key == "ratios":
+            for k in range(4):
+                values[f"c{k + 2}/c{k + 1}"] = (float(v[k]), float(se[k]))
+        else:
+            values[key] = (float(v[0]), float(se[0]))
+    return values
+
+
+_TRACER_KEYS = ("ratios", "msd_per_collision", "temperature_ratio", "mean_persistence_ratio")
+
+
+@pytest.mark.slow
+def test_test_particles_agree_with_real_tracers_extrapolated_to_no_tracers():
+    # m0/m = 2, sigma0/sigma = 1/2, alpha = alpha0 = 0.8, n sigma^3 = 0.01: real tracer
+    # spheres at x = 0.01 and 0.05 of 4000 spheres, extrapolated linearly to x = 0
+    # (v(0) = 1.25 v(0.01) - 0.25 v(0.05): a finite x heats the tracers through the gas),
+    # against 4000 test particles in 4000 gas spheres; every value within 3 combined SE.
+    # About 5 CPU minutes.
+    common = dict(alpha=0.8, alpha0=0.8, mass_ratio=2.0, size_ratio=0.5, density=0.01,
+                  max_lag=16, msd_max_collisions=32)
+    real = {}
+    for x in (0.01, 0.05):
+        p = EDMDParameters.from_fraction(particles=4000, tracer_fraction=x, tracer_model="real",
+                                         tracer_collisions=int(round(x * 4000)) * 600, **common)
+        real[x] = _point_values(p, 4, 29, _TRACER_KEYS)
+    test = _point_values(EDMDParameters(gas_particles=4000, tracers=4000,
+                                        tracer_collisions=4000 * 150, **common), 4, 31,
+                         _TRACER_KEYS)
+    z = {}
+    for key, (v, se) in test.items():
+        (a, sa), (b, sb) = real[0.01][key], real[0.05][key]
+        v0, s0 = 1.25 * a - 0.25 * b, math.hypot(1.25 * sa, 0.25 * sb)
+        z[key] = (v - v0) / math.hypot(se, s0)
+        print(f"{key}: test {v:.5f}({se:.5f}) real x->0 {v0:.5f}({s0:.5f}) z = {z[key]:+.2f}")
+    assert all(abs(x) < 3 for x in z.values()), z
+
+
+@pytest.mark.slow
+def test_equal_test_particles_agree_with_every_gas_particle_as_a_tracer():
+    # m0 = m, sigma0 = sigma, alpha0 = alpha = 0.8, n sigma^3 = 0.01, N_gas = 2000: 2000 test
+    # particles against the gas particles themselves as tracers; within 3 combined SE, and
+    # T0/T = 1 (the same particles) within 3 SE.
+    common = dict(alpha=0.8, alpha0=0.8, gas_particles=2000, density=0.01, max_lag=16,
+                  msd_max_collisions=32)
+    keys = ("ratios", "msd_per_collision", "mean_persistence_ratio")
+    gas = _point_values(EDMDParameters(tracer_collisions=2000 * 60, **common), 8, 37, keys)
+    test = _point_values(EDMDParameters(tracer_model="test", tracers=2000,
+                                        tracer_collisions=2000 * 60, **common), 8, 41,
+                         keys + ("temperature_ratio",))
+    z = {key: (test[key][0] - v) / math.hypot(test[key][1], se) for key, (v, se) in gas.items()}
+    z["T0/T"] = (test["temperature_ratio"][0] - 1.0) / test["temperature_ratio"][1]
+    for key in gas:
+        print(f"{key}: test {test[key][0]:.5f}({test[key][1]:.5f}) gas {gas[key][0]:.5f}"
+              f"({gas[key][1]:.5f}) z = {z[key]:+.2f}")
+    print(f"T0/T: test {test['temperature_ratio']} z = {z['T0/T']:+.2f}")
+    assert all(abs(x) < 3 for x in z.values()), z

@@ -88,3 +88,61 @@ def occupancy_variance_ratio(x, L, grid):
     var /= counts.shape[0]
     return var / mean
 
+
+
+@allocating
+def tracer_overlaps(t, tpos, tvel, ttloc, trad, tcell, tt_last, pos, vel, tloc, rad, t_last,
+                    head, nxt, m, L, tolerance):
+    """Overlaps of test particles with gas spheres that no collision explains.
+
+    A test particle may overlap a gas sphere: after a collision in which the sphere does
+    not recoil it passes through it (``_predict``).  It can have entered only at a
+    collision with that sphere, or the pair's relative line has changed since it entered
+    (a later collision of either).  So an overlap is explained when its entry time along
+    the present relative line, t + tau_in (tau_in the earlier root of |d + u tau| = s), is
+    not after the later of the two last-collision times (the gas sphere's: gas-gas
+    collisions only), up to ``tolerance`` (relative, of the time and of the contact).
+    Returns (overlapping pairs, unexplained pairs, the worst unexplained gap |r|/s - 1,
+    its test particle and gas sphere).
+    """
+    overlapping = 0
+    unexplained = 0
+    worst = 0.0
+    wk = -1
+    wj = -1
+    for k in range(tpos.shape[0]):
+        xk = tpos[k] + tvel[k] * (t - ttloc[k])
+        cx = tcell[k, 0]
+        cy = tcell[k, 1]
+        cz = tcell[k, 2]
+        for dx in range(-1, 2):
+            for dy in range(-1, 2):
+                for dz in range(-1, 2):
+                    nc = (((cx + dx) % m) * m + (cy + dy) % m) * m + (cz + dz) % m
+                    j = head[nc]
+                    while j >= 0:
+                        d = xk - (pos[j] + vel[j] * (t - tloc[j]))
+                        d -= L * np.rint(d / L)
+                        s = trad[k] + rad[j]
+                        r2 = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
+                        if r2 < s * s * (1.0 - tolerance):
+                            overlapping += 1
+                            u = tvel[k] - vel[j]
+                            b = d[0] * u[0] + d[1] * u[1] + d[2] * u[2]
+                            u2 = u[0] ** 2 + u[1] ** 2 + u[2] ** 2
+                            disc = b * b - u2 * (r2 - s * s)
+                            if u2 > 0.0:
+                                entry = t + (-b - math.sqrt(max(disc, 0.0))) / u2
+                                slack = tolerance * (1.0 + abs(t) + s / math.sqrt(u2))
+                            else:  # no relative motion: overlapping since before any change
+                                entry = -np.inf
+                                slack = 0.0
+                            if entry > max(tt_last[k], t_last[j]) + slack:
+                                unexplained += 1
+                                gap = math.sqrt(r2) / s - 1.0
+                                if gap < worst:
+                                    worst = gap
+                                    wk = k
+                                    wj = j
+                        j = nxt[j]
+    return overlapping, unexplained, worst, wk, wj

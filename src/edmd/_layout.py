@@ -12,6 +12,12 @@ stored-best times, a float64 (N, 8) view of the first 16 bytes of the same rows
 (columns ``T_EV``, ``T_BEST``; the integer columns start at 4), so a particle's
 own event data is one line.  The queue functions take any float array with the
 event times in column 0.
+
+Test-particle tracers have rows of the same layout in their own arrays (``TP``,
+``TIE``/``TTE``): a tracer's partner is a gas sphere, and columns ``X_PARTNER``,
+``X_PCOUNT`` of ``TIE`` hold the gas sphere it last collided with and that
+sphere's collision count then (the pair it may not collide with again until
+either changes its path).
 """
 
 from __future__ import annotations
@@ -44,7 +50,10 @@ G_RESCALE_AT = 12  # rescale when E_gas + E_tr < G_RESCALE_AT * G_E_REF
 G_VIRIAL_TR = 13   # virial of tracer-gas collisions only
 G_Q_T0 = 14        # calendar queue: time of bucket 0
 G_Q_INV = 15       # calendar queue: 1 / bucket width
-N_G = 16
+G_E_TEST = 16      # kinetic energy of the test-particle tracers
+G_INT_E_TEST = 17  # int E_test dt (MD)
+G_T_E_TEST = 18    # time up to which int E_test dt is done
+N_G = 19
 
 # Indices into the integer counters array.
 C_EVENTS = 0       # events popped (all kinds, stale included)
@@ -59,7 +68,12 @@ C_STATUS_J = 8
 C_ELASTIC_TC = 9   # collisions made elastic by the TC model
 C_FULL_SCANS = 10
 C_Q_REBUILDS = 11  # calendar-queue rebuilds (start, rescales, new predictions)
-N_C = 12
+C_T_EVENTS = 12    # test-particle events popped (crossings, collisions, stale)
+C_T_CROSS = 13     # test-particle cell crossings
+C_T_STALE = 14     # stale test-particle events popped
+C_T_RETESTS = 15   # test particles re-predicted against a gas sphere that moved or turned
+C_STATUS_TRACER = 16  # 1: C_STATUS_I is a test particle, C_STATUS_J its gas partner
+N_C = 17
 
 # Columns of the particle row P.
 P_X = 0            # x, y, z: 0, 1, 2
@@ -73,7 +87,9 @@ E_PCOUNT = 6       # partner's count at prediction
 B_PARTNER = 7      # stored best collision of the last full scan
 B_PCOUNT = 8
 E_CELL = 10        # cx, cy, cz, linear index: 10, 11, 12, 13
-N_IE = 16          # columns 9, 14, 15 unused
+X_PARTNER = 9      # test particles: the gas sphere of the last collision (-1: none) ...
+X_PCOUNT = 14      # ... and its collision count at that collision
+N_IE = 16          # column 15 unused (and 9, 14 for gas spheres)
 # Columns of TE (float64 view of the IE rows).
 T_EV = 0
 T_BEST = 1

@@ -40,12 +40,16 @@ from ._collision import contact_normal, normal_impulse, tc_restitution, watch_co
 from ._diagnostics import kinetic_energies
 from ._jit import inline, kernel
 from ._layout import (C_COLL_GG, C_COLL_TG, C_CROSS, C_ELASTIC_TC, C_EVENTS, C_FULL_SCANS,
-                      C_RESCALES, C_STALE, C_STATUS, C_STATUS_I, C_STATUS_J, COLLAPSE,
-                      COLLISION, CROSSING, E_PARTNER, E_PCOUNT, E_TYPE, G_E_GAS, G_E_REF,
-                      G_E_TR, G_INT_E_GAS, G_INT_E_TR, G_INT_SQRT_E, G_LAMBDA, G_RESCALE_AT,
-                      G_T, G_T_E, G_TM0, G_TP0, G_VIRIAL, G_VIRIAL_TR, NONFINITE, OK, OVERLAP,
-                      P_R, P_T, P_V, QS_HN, T_BEST, T_EV)
-from ._predict import initialise_events, predict_after_crossing, predict_full
+                      C_RESCALES, C_STALE, C_STATUS, C_STATUS_I, C_STATUS_J, C_STATUS_TRACER,
+                      C_T_CROSS, C_T_EVENTS, C_T_RETESTS, C_T_STALE, COLLAPSE, COLLISION,
+                      CROSSING, E_PARTNER, E_PCOUNT, E_TYPE, G_E_GAS, G_E_REF, G_E_TEST, G_E_TR,
+                      G_INT_E_GAS, G_INT_E_TEST, G_INT_E_TR, G_INT_SQRT_E, G_LAMBDA,
+                      G_RESCALE_AT, G_T, G_T_E, G_T_E_TEST, G_TM0, G_TP0, G_VIRIAL, G_VIRIAL_TR,
+                      NONFINITE, OK, OVERLAP, P_R, P_T, P_V, QS_HN, T_BEST, T_EV, X_PARTNER,
+                      X_PCOUNT)
+from ._predict import (initialise_events, initialise_tracer_events, predict_after_crossing,
+                       predict_full, predict_tracer_after_crossing, predict_tracer_full,
+                       retest_tracers, slab_ahead)
 from ._queue import cq_build, cq_prefetch_walk, cq_remove, cq_top, cq_update
 
 @kernel
@@ -112,7 +116,44 @@ def _rescale(t, P, mass, kind, TE, t_last, g, counters):
     g[G_E_GAS] = eg
     g[G_E_TR] = et
     counters[C_RESCALES] += 1
-    return shifted
+    if not shifted:
+        px = 0.0
+        py = 0.0
+        pz = 0.0
+    return shifted, lam, px / mt, py / mt, pz / mt
+
+
+@kernel
+def _rescale_tracers(t, lam, s0, s1, s2, TP, TTE, tt_last, mass0, g):
+    """The gas's rescale (factor lambda, then the shift s) applied to the test particles:
+    the same frame and clock for both, so every pair time maps like the gas's."""
+    inv = 1.0 / lam
+    e = 0.0
+    for k in range(TP.shape[0]):
+        dt = t - TP[k, P_T]
+        TP[k, 0] += TP[k, 4] * dt
+        TP[k, 1] += TP[k, 5] * dt
+        TP[k, 2] += TP[k, 6] * dt
+        TP[k, P_T] = t
+        TP[k, 4] = TP[k, 4] * lam - s0
+        TP[k, 5] = TP[k, 5] * lam - s1
+        TP[k, 6] = TP[k, 6] * lam - s2
+        if TTE[k, T_EV] < np.inf:
+            TTE[k, T_EV] = t + (TTE[k, T_EV] - t) * inv
+        if TTE[k, T_BEST] < np.inf:
+            TTE[k, T_BEST] = t + (TTE[k, T_BEST] - t) * inv
+        tt_last[k] = t - (t - tt_last[k]) * inv
+        e += TP[k, 4] ** 2 + TP[k, 5] ** 2 + TP[k, 6] ** 2
+    g[G_E_TEST] = 0.5 * mass0 * e
+
+
+@kernel
+def _integrate_tracers_to(t, g):
+    """The time integral of the test particles' kinetic energy (for T0/T) up to t."""
+    dt = t - g[G_T_E_TEST]
+    if dt > 0.0:
+        g[G_INT_E_TEST] += g[G_E_TEST] * dt
+        g[G_T_E_TEST] = t
 
 
 @inline
@@ -135,53 +176,147 @@ def _prefetch_next(P, IE, sh_id, qs):
 @kernel
 def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, L, w,
                QI, sh_id, sh_key, bhead, qs, t_last, fast,
+               TP, timg, TIE, TTE, thead, tnxt, tprv, TQI, tsh_id, tsh_key, tbhead, tqs, tqg,
+               tt_last, tfast, mass0,
                alpha_gg, alpha_tg, t_c, collapse_dt, collapse_count,
                g, counters,
                out_tracer, out_time, out_pos, out_vpre, out_vpost, out_tphys, n_out_start,
-               tracer_rows, quota, collision_stop, t_stop_md, t_stop_phys):
+               tracer_rows, quota, collision_stop, gas_collision_stop, t_stop_md, t_stop_phys):
     """Process events until a stop condition; returns the number of filled output rows.
 
-    A tracer emits a row for each collision until it has emitted ``quota``
-    (``tracer_rows[tid]`` counts them): the counted sequences are selected by
-    count, not by a common stopping time, so no tracer's last flight is cut
-    short (a common stop biases the completed flights short by 1/(flights)).
-    Tracers past their quota keep moving and colliding, silently.
+    The gas's events and, if there are test particles (``TP`` has rows), theirs, in one
+    time order (a gas event first on a tie).  A tracer emits a row for each collision
+    until it has emitted ``quota`` (``tracer_rows[tid]`` counts them): the counted
+    sequences are selected by count, not by a common stopping time, so no tracer's last
+    flight is cut short (a common stop biases the completed flights short by
+    1/(flights)).  Tracers past their quota keep moving and colliding, silently.
 
-    Stops before the first event that would (i) make the total number of
-    collisions exceed ``collision_stop``, (ii) fall after MD time ``t_stop_md``
-    or physical time ``t_stop_phys`` (then G_T is set to that time), or (iii)
-    need more output rows than the buffers hold.  Failures set C_STATUS; the
-    state is consistent (every particle has its predicted event) on return.
+    Stops before the first event that would (i) make the total number of collisions
+    exceed ``collision_stop`` or the gas-gas collisions exceed ``gas_collision_stop``,
+    (ii) fall after MD time ``t_stop_md`` or physical time ``t_stop_phys`` (then G_T is
+    set to that time), or (iii) need more output rows than the buffers hold.  Failures
+    set C_STATUS; the state is consistent (every particle has its predicted event) on
+    return.
     """
     cap = out_tracer.shape[0]
     nout = n_out_start
+    n_test = TP.shape[0]
     counters[C_STATUS] = OK
     tlim = min(t_stop_md, g[G_TM0] + (t_stop_phys - g[G_TP0]) / g[G_LAMBDA])
     while True:
         i = cq_top(TE, QI, sh_id, sh_key, bhead, qs, g)
-        if i < 0:
+        t = TE[i, T_EV] if i >= 0 else np.inf
+        k = -1
+        if n_test > 0:
+            kt = cq_top(TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
+            # the test particle first only if strictly earlier (or its time is NaN)
+            if kt >= 0 and t == t and not (TTE[kt, T_EV] >= t):
+                k = kt
+                t = TTE[kt, T_EV]
+        if i < 0 and k < 0:
             # nothing can happen any more (every particle at rest and alone)
             if tlim < np.inf:
                 _integrate_to(tlim, g)
+                _integrate_tracers_to(tlim, g)
                 g[G_T] = tlim
             break
-        t = TE[i, T_EV]
-        _prefetch_next(P, IE, sh_id, qs)
-        cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs)
+        if k < 0:
+            _prefetch_next(P, IE, sh_id, qs)
+            cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs)
         if not (t >= g[G_T]):
             counters[C_STATUS] = NONFINITE
-            counters[C_STATUS_I] = i
+            counters[C_STATUS_I] = i if k < 0 else k
             counters[C_STATUS_J] = -1
+            counters[C_STATUS_TRACER] = 0 if k < 0 else 1
             break
         if t > tlim:
             _integrate_to(tlim, g)
+            _integrate_tracers_to(tlim, g)
             g[G_T] = tlim
             break
-        if counters[C_COLL_GG] + counters[C_COLL_TG] >= collision_stop:
+        if (counters[C_COLL_GG] + counters[C_COLL_TG] >= collision_stop
+                or counters[C_COLL_GG] >= gas_collision_stop):
             break
         if nout + 2 > cap:
             break
         counters[C_EVENTS] += 1
+        if k >= 0:
+            # ------------------------------------------------ a test particle's event
+            counters[C_T_EVENTS] += 1
+            et = TIE[k, E_TYPE]
+            if et == CROSSING:
+                face = TIE[k, E_PARTNER]
+                counters[C_T_CROSS] += 1
+                cross_face(k, t, face, TP, timg, TIE, thead, tnxt, tprv, m, L)
+                predict_tracer_after_crossing(k, t, face, TP, TIE, TTE, P, count, head, nxt,
+                                              m, L, w)
+                cq_update(k, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
+                continue
+            j = np.int64(TIE[k, E_PARTNER])
+            if et != COLLISION or count[j] != TIE[k, E_PCOUNT]:
+                counters[C_T_STALE] += 1
+                predict_tracer_full(k, t, TP, TIE, TTE, P, count, head, nxt, m, L, w)
+                cq_update(k, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
+                continue
+            g[G_T] = t
+            _integrate_tracers_to(t, g)
+            dtk = t - TP[k, P_T]
+            for a in range(3):
+                TP[k, a] += TP[k, P_V + a] * dtk
+            TP[k, P_T] = t
+            # the gas sphere where it is now, without moving it (the gas does not feel k)
+            dtj = t - P[j, P_T]
+            n0, n1, n2, dist = contact_normal(TP[k, 0] - (P[j, 0] + P[j, 4] * dtj),
+                                              TP[k, 1] - (P[j, 1] + P[j, 5] * dtj),
+                                              TP[k, 2] - (P[j, 2] + P[j, 6] * dtj), L)
+            s = TP[k, P_R] + P[j, P_R]
+            if dist < s * (1.0 - 1e-6):
+                counters[C_STATUS] = OVERLAP
+                counters[C_STATUS_I] = k
+                counters[C_STATUS_J] = j
+                counters[C_STATUS_TRACER] = 1
+                break
+            gn = (TP[k, 4] - P[j, 4]) * n0 + (TP[k, 5] - P[j, 5]) * n1 \
+                + (TP[k, 6] - P[j, 6]) * n2
+            a0, elastic = tc_restitution(alpha_tg, t, t_c, tt_last[k], t_last[j])
+            if elastic:
+                counters[C_ELASTIC_TC] += 1
+            watch_collapse(k, t, tt_last, tfast, collapse_dt)
+            dp = normal_impulse(mass0, mass[j], a0, gn)
+            row = tracer_rows[k] < quota
+            if row:
+                tracer_rows[k] += 1
+                out_tracer[nout] = k
+                out_time[nout] = t
+                for a in range(3):
+                    out_pos[nout, a] = TP[k, a] + L * timg[k, a]
+                    out_vpre[nout, a] = TP[k, P_V + a]
+                out_tphys[nout] = g[G_TP0] + g[G_LAMBDA] * (t - g[G_TM0])
+            e0 = TP[k, 4] ** 2 + TP[k, 5] ** 2 + TP[k, 6] ** 2
+            sk = dp / mass0
+            TP[k, 4] -= sk * n0
+            TP[k, 5] -= sk * n1
+            TP[k, 6] -= sk * n2
+            e1 = TP[k, 4] ** 2 + TP[k, 5] ** 2 + TP[k, 6] ** 2
+            g[G_E_TEST] += 0.5 * mass0 * (e1 - e0)
+            g[G_VIRIAL_TR] += s * abs(dp)
+            if row:
+                for a in range(3):
+                    out_vpost[nout, a] = TP[k, P_V + a]
+                nout += 1
+            counters[C_COLL_TG] += 1
+            TIE[k, X_PARTNER] = j
+            TIE[k, X_PCOUNT] = count[j]
+            predict_tracer_full(k, t, TP, TIE, TTE, P, count, head, nxt, m, L, w)
+            cq_update(k, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
+            if tfast[k] > collapse_count:
+                counters[C_STATUS] = COLLAPSE
+                counters[C_STATUS_I] = k
+                counters[C_STATUS_J] = j
+                counters[C_STATUS_TRACER] = 1
+                break
+            continue
+        # ------------------------------------------------------------ a gas event
         et = IE[i, E_TYPE]
         if et == CROSSING:
             face = IE[i, E_PARTNER]
@@ -190,6 +325,12 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
             if predict_after_crossing(i, t, face, P, kind, count, IE, TE, head, nxt, m, L, w):
                 counters[C_FULL_SCANS] += 1
             cq_update(i, TE, QI, sh_id, sh_key, bhead, qs, g)
+            if n_test > 0:
+                # the test particles that have just become i's neighbours
+                lo0, hi0, lo1, hi1, lo2, hi2 = slab_ahead(face)
+                counters[C_T_RETESTS] += retest_tracers(
+                    i, t, P, IE, count, lo0, hi0, lo1, hi1, lo2, hi2, TP, TIE, TTE, thead,
+                    tnxt, m, L, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
         elif et == COLLISION:
             j = np.int64(IE[i, E_PARTNER])
             if count[j] != IE[i, E_PCOUNT]:
@@ -213,6 +354,7 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                 counters[C_STATUS] = OVERLAP
                 counters[C_STATUS_I] = i
                 counters[C_STATUS_J] = j
+                counters[C_STATUS_TRACER] = 0
                 break
             gn = (P[i, 4] - P[j, 4]) * n0 + (P[i, 5] - P[j, 5]) * n1 \
                 + (P[i, 6] - P[j, 6]) * n2
@@ -267,15 +409,15 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                 g[G_E_GAS] += ej2 - ej
             g[G_VIRIAL] += sij * abs(dp)
             # post-collision velocities for the rows written above
-            k = nout
+            kr = nout
             if wrote_j:
-                k -= 1
+                kr -= 1
                 for a in range(3):
-                    out_vpost[k, a] = P[j, P_V + a]
+                    out_vpost[kr, a] = P[j, P_V + a]
             if wrote_i:
-                k -= 1
+                kr -= 1
                 for a in range(3):
-                    out_vpost[k, a] = P[i, P_V + a]
+                    out_vpost[kr, a] = P[i, P_V + a]
             if tracer_pair:
                 counters[C_COLL_TG] += 1
                 g[G_VIRIAL_TR] += sij * abs(dp)
@@ -287,6 +429,7 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                 counters[C_STATUS] = COLLAPSE
                 counters[C_STATUS_I] = i
                 counters[C_STATUS_J] = j
+                counters[C_STATUS_TRACER] = 0
                 # keep a consistent state: re-predict before leaving
             counters[C_FULL_SCANS] += 2
             predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w)
@@ -294,6 +437,13 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
             cq_update(i, TE, QI, sh_id, sh_key, bhead, qs, g)
             predict_full(j, t, P, kind, count, IE, TE, head, nxt, m, L, w)
             cq_update(j, TE, QI, sh_id, sh_key, bhead, qs, g)
+            if n_test > 0:
+                # both spheres turned: the test particles around them learn their new paths
+                for side in range(2):
+                    p = i if side == 0 else j
+                    counters[C_T_RETESTS] += retest_tracers(
+                        p, t, P, IE, count, -1, 1, -1, 1, -1, 1, TP, TIE, TTE, thead, tnxt,
+                        m, L, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
             if counters[C_STATUS] != OK:
                 break
             if g[G_E_GAS] + g[G_E_TR] < g[G_RESCALE_AT] * g[G_E_REF]:
@@ -302,12 +452,24 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                     counters[C_STATUS] = COLLAPSE
                     counters[C_STATUS_I] = i
                     counters[C_STATUS_J] = j
+                    counters[C_STATUS_TRACER] = 0
                     break
-                if _rescale(t, P, mass, kind, TE, t_last, g, counters):
+                # the rescale depends on the gas alone; the test particles follow it
+                shifted, lam, s0, s1, s2 = _rescale(t, P, mass, kind, TE, t_last, g, counters)
+                if n_test > 0:
+                    _integrate_tracers_to(t, g)
+                    _rescale_tracers(t, lam, s0, s1, s2, TP, TTE, tt_last, mass0, g)
+                if shifted:
                     initialise_events(P, kind, count, IE, TE, head, nxt, m, L, w, t,
                                       QI, sh_id, sh_key, bhead, qs, g, counters)
+                    if n_test > 0:
+                        initialise_tracer_events(TP, TIE, TTE, P, count, head, nxt, m, L, w,
+                                                 t, TQI, tsh_id, tsh_key, tbhead, tqs, tqg,
+                                                 counters)
                 else:
                     cq_build(t, TE, QI, sh_id, sh_key, bhead, qs, g, counters)
+                    if n_test > 0:
+                        cq_build(t, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg, counters)
                 tlim = min(t_stop_md, g[G_TM0] + (t_stop_phys - g[G_TP0]) / g[G_LAMBDA])
         else:
             # nothing can happen to this particle (at rest and alone): out of the queue
@@ -316,7 +478,8 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
 
 
 def run_events_arguments(state, *, alpha_gg, alpha_tg, t_c, collapse_dt, collapse_count,
-                         out, out_tphys, quota, collision_stop, t_stop_md, t_stop_phys) -> dict:
+                         out, out_tphys, quota, collision_stop, gas_collision_stop, t_stop_md,
+                         t_stop_phys) -> dict:
     """The arguments of :func:`run_events`, by name and in its order, from an ``EDMDState``.
 
     ``out``: the :class:`analysis.CollisionEvents` buffer the rows go to (its
@@ -330,10 +493,14 @@ def run_events_arguments(state, *, alpha_gg, alpha_tg, t_c, collapse_dt, collaps
         count=st.count, IE=st.IE, TE=st.TE, head=st.head, nxt=st.nxt, prv=st.prv,
         m=st.m, L=st.L, w=st.w, QI=st.QI, sh_id=st.sh_id, sh_key=st.sh_key,
         bhead=st.bhead, qs=st.qs, t_last=st.t_last, fast=st.fast,
+        TP=st.TP, timg=st.timg, TIE=st.TIE, TTE=st.TTE, thead=st.thead, tnxt=st.tnxt,
+        tprv=st.tprv, TQI=st.TQI, tsh_id=st.tsh_id, tsh_key=st.tsh_key, tbhead=st.tbhead,
+        tqs=st.tqs, tqg=st.tqg, tt_last=st.tt_last, tfast=st.tfast, mass0=st.mass0,
         alpha_gg=float(alpha_gg), alpha_tg=float(alpha_tg), t_c=float(t_c),
         collapse_dt=float(collapse_dt), collapse_count=int(collapse_count),
         g=st.g, counters=st.counters,
         out_tracer=out.tracer, out_time=out.time, out_pos=out.position, out_vpre=out.v_pre,
         out_vpost=out.v_post, out_tphys=out_tphys, n_out_start=0,
         tracer_rows=st.tracer_rows, quota=int(quota), collision_stop=int(collision_stop),
-        t_stop_md=float(t_stop_md), t_stop_phys=float(t_stop_phys))
+        gas_collision_stop=int(gas_collision_stop), t_stop_md=float(t_stop_md),
+        t_stop_phys=float(t_stop_phys))

@@ -74,3 +74,50 @@ def random_sequential_insertion(L, radii, max_tries, u):
             return pos, -1
     return pos, k
 
+
+
+@allocating
+def outside_spheres(L, pos, rad, radius, u):
+    """Which of the candidate centres ``u * L`` of spheres of ``radius`` lie outside every
+    sphere (pos, rad); a candidate may overlap other candidates (test particles do not
+    interact).  Returns a boolean array, one per row of ``u``."""
+    n = pos.shape[0]
+    rmax = 0.0
+    for i in range(n):
+        if rad[i] > rmax:
+            rmax = rad[i]
+    m = max(1, int(L / (rmax + radius)))
+    w = L / m
+    head = -np.ones(m * m * m, np.int64)
+    nxt = -np.ones(n, np.int64)
+    for i in range(n):
+        c0 = min(int(pos[i, 0] / w), m - 1)
+        c1 = min(int(pos[i, 1] / w), m - 1)
+        c2 = min(int(pos[i, 2] / w), m - 1)
+        c = (c0 * m + c1) * m + c2
+        nxt[i] = head[c]
+        head[c] = i
+    ok = np.ones(u.shape[0], np.bool_)
+    for k in range(u.shape[0]):
+        x0 = u[k, 0] * L
+        x1 = u[k, 1] * L
+        x2 = u[k, 2] * L
+        c0 = min(int(x0 / w), m - 1)
+        c1 = min(int(x1 / w), m - 1)
+        c2 = min(int(x2 / w), m - 1)
+        for dx in range(-1, 2):
+            for dy in range(-1, 2):
+                for dz in range(-1, 2):
+                    j = head[(((c0 + dx) % m) * m + (c1 + dy) % m) * m + (c2 + dz) % m]
+                    while j >= 0 and ok[k]:
+                        e0 = pos[j, 0] - x0
+                        e1 = pos[j, 1] - x1
+                        e2 = pos[j, 2] - x2
+                        e0 -= L * np.rint(e0 / L)
+                        e1 -= L * np.rint(e1 / L)
+                        e2 -= L * np.rint(e2 / L)
+                        s = rad[j] + radius
+                        if e0 * e0 + e1 * e1 + e2 * e2 < s * s:
+                            ok[k] = False
+                        j = nxt[j]
+    return ok

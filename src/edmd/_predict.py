@@ -1,24 +1,69 @@
 """Event prediction of the EDMD event loop: pair tests over cell blocks (private).
 
-Every particle ``i`` holds exactly one pending event, its earliest predicted
+Gas spheres
+-----------
+Every sphere ``i`` holds exactly one pending event, its earliest predicted
 one: a collision with a partner ``p`` (``E_TYPE = COLLISION``) or the crossing
 of a face of its cell (``CROSSING``).  ``IE[i, E_PCOUNT]`` stores the partner's
 collision count at prediction time; the event is stale (and is simply
 re-predicted when it is popped) if the partner has collided since.
 
-Besides its event a particle keeps ``best``: the earliest collision found in
+Besides its event a sphere keeps ``best``: the earliest collision found in
 its last full 27-cell scan (``TE[i, T_BEST]``, ``IE[i, B_PARTNER]``,
 ``IE[i, B_PCOUNT]``).  A crossing then needs only the 9 new cells ahead of it,
 as long as that stored collision is still valid; otherwise (partner changed
-since) the particle rescans all 27 cells.
+since) the sphere rescans all 27 cells.
 
 Invariant: every future collision is known to at least one of its two
-particles.  The one that scanned last (with the other's current trajectory)
+spheres.  The one that scanned last (with the other's current trajectory)
 found it, and anything it forgot is later than its stored best.
 
 The pair test of ``scan_block`` computes the candidate time for every candidate and
 keeps it with selects (``b < 0`` is a coin flip for the branch predictor): the
 same operands as the branchy test, the same results bit for bit.
+
+Test-particle tracers
+---------------------
+A test particle ``k`` (rows ``TP``, ``TIE``/``TTE``, cell lists ``thead`` /
+``tnxt`` over the gas's grid, its own calendar queue) has the same kinds of
+event, with gas spheres as partners; the gas never reads a test particle, so
+the gas's events and trajectories are those of the gas alone.  A test particle
+is told of every gas path it could meet by three rules:
+
+1. ``predict_tracer_full`` / ``predict_tracer_after_crossing``: after its own
+   collision (or a stale event) ``k`` scans the gas of its 27 cells, after a
+   crossing the 9 new ones ahead, keeping its stored best as the gas spheres do.
+2. ``retest_tracers`` after a gas collision: each of the two spheres, on its new
+   path, is tested against the test particles of its 27 cells.
+3. ``retest_tracers`` after a gas crossing: the sphere is tested against the test
+   particles of the 9 new cells ahead of it (the pairs that have just become
+   neighbours; the relation "cells adjacent" is symmetric).
+
+A test against gas sphere j lowers ``k``'s stored best and its event to the
+contact with j when that is earlier (and moves ``k`` in its queue).
+
+Invariants, for every test particle k, with the paths as they are now:
+
+- (best) every gas sphere j in the 27 cells around k's cell meets k no earlier
+  than ``TTE[k, T_BEST]``, except a j whose count no longer matches a stored
+  best with j (that best is stale and k rescans all 27 cells at its next
+  crossing).  Rules 1-3 keep this: a neighbour's path is known from k's scan or
+  from j's test after its last change, and a new neighbour is tested by whichever
+  of the two crossed.
+- (event) ``TTE[k, T_EV]`` is no later than k's earliest real event: its next
+  crossing, or its first contact with a gas sphere.  An event with a sphere that
+  has collided since is stale; it is popped, and k rescans, no later than any
+  real event of k, so a stale event is never too late.
+- (contact from outside) a test particle collides with a gas sphere only from
+  outside: a pair at or inside contact (|d|^2 <= s^2) is no hit, and the sphere
+  of the last collision (``TIE[k, X_PARTNER]`` with its count ``X_PCOUNT``) is
+  skipped until it changes path (the pair sits at contact, up to round-off, just
+  after their collision).  After a collision with m/(m+m0)(1+alpha0) < 1 the pair
+  still approaches (the gas sphere does not recoil): the test particle passes
+  through that sphere on a straight relative line, which cannot bring them into
+  contact again.  A test particle squeezed between two gas spheres so passes
+  into both instead of bouncing between them ever faster, as a tolerance for
+  overlaps would let it.
 """
 
 from __future__ import annotations
@@ -30,8 +75,8 @@ import numpy as np
 from ._cells import exit_time
 from ._jit import inline, kernel
 from ._layout import (B_PARTNER, B_PCOUNT, COLLISION, CROSSING, E_CELL, E_PARTNER, E_PCOUNT,
-                      E_TYPE, NO_EVENT, P_R, P_T, T_BEST, T_EV)
-from ._queue import cq_build
+                      E_TYPE, NO_EVENT, P_R, P_T, T_BEST, T_EV, X_PARTNER, X_PCOUNT)
+from ._queue import cq_build, cq_update
 
 @inline
 def scan_block(i, t, P, kind, IE, head, nxt, m, L, lo0, hi0, lo1, hi1, lo2, hi2, tmin, pmin):
@@ -112,6 +157,25 @@ def scan_block(i, t, P, kind, IE, head, nxt, m, L, lo0, hi0, lo1, hi1, lo2, hi2,
 
 
 @inline
+def slab_ahead(face):
+    """The 9 cells a particle has just come next to by crossing ``face``: offsets
+    (lo0, hi0, lo1, hi1, lo2, hi2) from its new cell, the layer beyond that face."""
+    a = face >> 1
+    s = 1 if (face & 1) else -1
+    lo0, hi0, lo1, hi1, lo2, hi2 = -1, 1, -1, 1, -1, 1
+    if a == 0:
+        lo0 = s
+        hi0 = s
+    elif a == 1:
+        lo1 = s
+        hi1 = s
+    else:
+        lo2 = s
+        hi2 = s
+    return lo0, hi0, lo1, hi1, lo2, hi2
+
+
+@inline
 def _set_event(i, t, tcoll, partner, tcross, face, TE, IE, count):
     if partner >= 0 and tcoll <= tcross:
         TE[i, T_EV] = t + tcoll
@@ -154,18 +218,7 @@ def predict_after_crossing(i, t, face, P, kind, count, IE, TE, head, nxt, m, L, 
     if p >= 0 and count[p] != IE[i, B_PCOUNT]:
         predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w)
         return True
-    a = face >> 1
-    s = 1 if (face & 1) else -1
-    lo0, hi0, lo1, hi1, lo2, hi2 = -1, 1, -1, 1, -1, 1
-    if a == 0:
-        lo0 = s
-        hi0 = s
-    elif a == 1:
-        lo1 = s
-        hi1 = s
-    else:
-        lo2 = s
-        hi2 = s
+    lo0, hi0, lo1, hi1, lo2, hi2 = slab_ahead(face)
     tstored = TE[i, T_BEST] - t
     if tstored < 0.0:
         tstored = 0.0
@@ -187,3 +240,210 @@ def initialise_events(P, kind, count, IE, TE, head, nxt, m, L, w, t,
         predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w)
     cq_build(t, TE, QI, sh_id, sh_key, bhead, qs, g, counters)
 
+
+
+# ------------------------------------------------------------ test particles
+@inline
+def tracer_pair_time(d0, d1, d2, u0, u1, u2, s):
+    """Time to contact of a test particle and a gas sphere from outside (inf if none).
+
+    d: separation (other minus self), u: relative velocity (other minus self), s: the
+    contact distance.  Branch-free like ``scan_block``; a pair at or inside contact (the
+    particle in the sphere, or leaving it) is no hit.
+    """
+    b = d0 * u0 + d1 * u1 + d2 * u2
+    q = d0 * d0 + d1 * d1 + d2 * d2 - s * s
+    u2s = u0 * u0 + u1 * u1 + u2 * u2
+    disc = b * b - u2s * q
+    hit = (b < 0.0) & (disc > 0.0) & (q > 0.0)
+    tau = q / (-b + math.sqrt(disc if disc > 0.0 else 0.0))
+    return tau if hit else np.inf
+
+
+@inline
+def scan_gas_block(k, t, TP, TIE, P, count, head, nxt, m, L, lo0, hi0, lo1, hi1, lo2, hi2,
+                   tmin, pmin):
+    """Earliest contact of test particle ``k`` after ``t`` with the gas of a block of cells
+    (offsets from k's cell, as ``scan_block``); returns (time from t, partner) improved over
+    (tmin, pmin).  Skips the sphere of k's last collision while its count is unchanged."""
+    cx = TIE[k, E_CELL]
+    cy = TIE[k, E_CELL + 1]
+    cz = TIE[k, E_CELL + 2]
+    xp = TIE[k, X_PARTNER]
+    xc = TIE[k, X_PCOUNT]
+    dtk = t - TP[k, P_T]
+    vk0 = TP[k, 4]
+    vk1 = TP[k, 5]
+    vk2 = TP[k, 6]
+    xk0 = TP[k, 0] + vk0 * dtk
+    xk1 = TP[k, 1] + vk1 * dtk
+    xk2 = TP[k, 2] + vk2 * dtk
+    rk = TP[k, P_R]
+    for dx in range(lo0, hi0 + 1):
+        nx = cx + dx
+        sx = 0.0
+        if nx < 0:
+            nx += m
+            sx = -L
+        elif nx >= m:
+            nx -= m
+            sx = L
+        for dy in range(lo1, hi1 + 1):
+            ny = cy + dy
+            sy = 0.0
+            if ny < 0:
+                ny += m
+                sy = -L
+            elif ny >= m:
+                ny -= m
+                sy = L
+            base = (nx * m + ny) * m
+            for dz in range(lo2, hi2 + 1):
+                nz = cz + dz
+                sz = 0.0
+                if nz < 0:
+                    nz += m
+                    sz = -L
+                elif nz >= m:
+                    nz -= m
+                    sz = L
+                j = head[base + nz]
+                while j >= 0:
+                    if not (j == xp and count[j] == xc):
+                        dtj = t - P[j, P_T]
+                        vj0 = P[j, 4]
+                        vj1 = P[j, 5]
+                        vj2 = P[j, 6]
+                        tau = tracer_pair_time(
+                            P[j, 0] + vj0 * dtj + sx - xk0, P[j, 1] + vj1 * dtj + sy - xk1,
+                            P[j, 2] + vj2 * dtj + sz - xk2, vj0 - vk0, vj1 - vk1, vj2 - vk2,
+                            rk + P[j, P_R])
+                        better = tau < tmin
+                        tmin = tau if better else tmin
+                        pmin = j if better else pmin
+                    j = nxt[j]
+    return tmin, pmin
+
+
+@inline
+def predict_tracer_full(k, t, TP, TIE, TTE, P, count, head, nxt, m, L, w):
+    """Test particle ``k``'s event from a scan of the gas in its 27 cells."""
+    tcoll, p = scan_gas_block(k, t, TP, TIE, P, count, head, nxt, m, L, -1, 1, -1, 1, -1, 1,
+                              np.inf, -1)
+    if p >= 0:
+        TTE[k, T_BEST] = t + tcoll
+        TIE[k, B_PARTNER] = p
+        TIE[k, B_PCOUNT] = count[p]
+    else:
+        TTE[k, T_BEST] = np.inf
+        TIE[k, B_PARTNER] = -1
+        TIE[k, B_PCOUNT] = 0
+    tcross, face = exit_time(k, t, TP, TIE, w)
+    _set_event(k, t, tcoll, p, tcross, face, TTE, TIE, count)
+
+
+@inline
+def predict_tracer_after_crossing(k, t, face, TP, TIE, TTE, P, count, head, nxt, m, L, w):
+    """Re-predict test particle ``k`` after it entered a new cell through ``face``: the 9 new
+    cells and its stored best, or all 27 cells if that best is stale (then True)."""
+    p = TIE[k, B_PARTNER]
+    if p >= 0 and count[p] != TIE[k, B_PCOUNT]:
+        predict_tracer_full(k, t, TP, TIE, TTE, P, count, head, nxt, m, L, w)
+        return True
+    lo0, hi0, lo1, hi1, lo2, hi2 = slab_ahead(face)
+    tstored = TTE[k, T_BEST] - t
+    if tstored < 0.0:
+        tstored = 0.0
+    tcoll, q = scan_gas_block(k, t, TP, TIE, P, count, head, nxt, m, L, lo0, hi0, lo1, hi1,
+                              lo2, hi2, tstored, p)
+    if q != p:
+        TTE[k, T_BEST] = t + tcoll
+        TIE[k, B_PARTNER] = q
+        TIE[k, B_PCOUNT] = count[q]
+    tcross, fc = exit_time(k, t, TP, TIE, w)
+    _set_event(k, t, tcoll, q, tcross, fc, TTE, TIE, count)
+    return False
+
+
+@inline
+def retest_tracers(j, t, P, IE, count, lo0, hi0, lo1, hi1, lo2, hi2, TP, TIE, TTE, thead,
+                   tnxt, m, L, TQI, tsh_id, tsh_key, tbhead, tqs, tqg):
+    """Test gas sphere ``j`` on its present path against the test particles of a block of
+    cells around it (offsets from j's cell); a contact earlier than a particle's stored best
+    or event replaces it.  Returns the number of particles tested."""
+    cx = IE[j, E_CELL]
+    cy = IE[j, E_CELL + 1]
+    cz = IE[j, E_CELL + 2]
+    cj = count[j]
+    dtj = t - P[j, P_T]
+    vj0 = P[j, 4]
+    vj1 = P[j, 5]
+    vj2 = P[j, 6]
+    xj0 = P[j, 0] + vj0 * dtj
+    xj1 = P[j, 1] + vj1 * dtj
+    xj2 = P[j, 2] + vj2 * dtj
+    rj = P[j, P_R]
+    tested = 0
+    for dx in range(lo0, hi0 + 1):
+        nx = cx + dx
+        sx = 0.0
+        if nx < 0:
+            nx += m
+            sx = -L
+        elif nx >= m:
+            nx -= m
+            sx = L
+        for dy in range(lo1, hi1 + 1):
+            ny = cy + dy
+            sy = 0.0
+            if ny < 0:
+                ny += m
+                sy = -L
+            elif ny >= m:
+                ny -= m
+                sy = L
+            base = (nx * m + ny) * m
+            for dz in range(lo2, hi2 + 1):
+                nz = cz + dz
+                sz = 0.0
+                if nz < 0:
+                    nz += m
+                    sz = -L
+                elif nz >= m:
+                    nz -= m
+                    sz = L
+                k = thead[base + nz]
+                while k >= 0:
+                    tested += 1
+                    dtk = t - TP[k, P_T]
+                    vk0 = TP[k, 4]
+                    vk1 = TP[k, 5]
+                    vk2 = TP[k, 6]
+                    tau = tracer_pair_time(
+                        TP[k, 0] + vk0 * dtk + sx - xj0, TP[k, 1] + vk1 * dtk + sy - xj1,
+                        TP[k, 2] + vk2 * dtk + sz - xj2, vk0 - vj0, vk1 - vj1, vk2 - vj2,
+                        rj + TP[k, P_R])
+                    # k's event row only for a hit (a few per cent of the candidates)
+                    if tau < np.inf and not (TIE[k, X_PARTNER] == j and TIE[k, X_PCOUNT] == cj):
+                        tc = t + tau
+                        if tc < TTE[k, T_BEST]:
+                            TTE[k, T_BEST] = tc
+                            TIE[k, B_PARTNER] = j
+                            TIE[k, B_PCOUNT] = cj
+                        if tc < TTE[k, T_EV]:
+                            TTE[k, T_EV] = tc
+                            TIE[k, E_TYPE] = COLLISION
+                            TIE[k, E_PARTNER] = j
+                            TIE[k, E_PCOUNT] = cj
+                            cq_update(k, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
+                    k = tnxt[k]
+    return tested
+
+
+@kernel
+def initialise_tracer_events(TP, TIE, TTE, P, count, head, nxt, m, L, w, t,
+                             TQI, tsh_id, tsh_key, tbhead, tqs, tqg, counters):
+    """Predict every test particle's event from scratch and build their queue."""
+    for k in range(TP.shape[0]):
+        predict_tracer_full(k, t, TP, TIE, TTE, P, count, head, nxt, m, L, w)
+    cq_build(t, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg, counters)

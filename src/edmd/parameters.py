@@ -221,8 +221,8 @@ class EDMDParameters:
             raise ValueError(
                 f"{name}={getattr(self, name)}: one replica needs about {need / 2**30:.1f} GiB "
                 f"(memory_estimate; {per_tracer} bytes per tracer), more than this machine's "
-                f"{have / 2**30:.1f} GiB; lower {name}"
-                + (" (or --max-lag / --msd-max-collisions)" if name == "tracers" else ""))
+                f"{have / 2**30:.1f} GiB; use fewer {name}"
+                + (" (or a smaller max_lag / msd_max_collisions)" if name == "tracers" else ""))
 
     @classmethod
     def from_fraction(cls, alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, particles: int,

@@ -35,26 +35,22 @@ import numpy as np
 from analysis import CollisionEvents, ReplicaResult, TracerAccumulator
 
 from ._cells import build_cells
-from ._diagnostics import kinetic_energies, min_gap, occupancy_variance_ratio, positions_at
+from ._diagnostics import (kinetic_energies, min_gap, occupancy_variance_ratio, positions_at,
+                           tracer_overlaps)
 from ._layout import (B_PARTNER, COLLAPSE, C_COLL_GG, C_COLL_TG, C_CROSS, C_ELASTIC_TC, C_EVENTS,
-                      C_RESCALES, C_STALE, C_STATUS, C_STATUS_I, C_STATUS_J, E_CELL, E_PARTNER,
-                      E_TYPE, G_E_GAS, G_E_REF, G_E_TR, G_INT_E_GAS, G_INT_E_TR, G_INT_SQRT_E,
-                      G_LAMBDA, G_RESCALE_AT, G_T, G_TM0, G_TP0, G_VIRIAL, NONFINITE, NO_EVENT,
-                      N_C, N_G, N_IE, N_QS, OK, OVERLAP, P_R, P_T, P_V, P_X, QS_NB, Q_NONE, T_BEST,
-                      T_EV)
+                      C_RESCALES, C_STALE, C_STATUS, C_STATUS_I, C_STATUS_J, C_STATUS_TRACER,
+                      E_CELL, E_PARTNER, E_TYPE, G_E_GAS, G_E_REF, G_E_TEST, G_E_TR, G_INT_E_GAS,
+                      G_INT_E_TEST, G_INT_E_TR, G_INT_SQRT_E, G_LAMBDA, G_RESCALE_AT, G_T, G_TM0,
+                      G_TP0, G_VIRIAL, NONFINITE, NO_EVENT, N_C, N_G, N_IE, N_QS, OK, OVERLAP, P_R,
+                      P_T, P_V, P_X, QS_NB, Q_NONE, T_BEST, T_EV, X_PARTNER)
 from ._loop import run_events, run_events_arguments
-from ._placement import random_sequential_insertion
-from ._predict import initialise_events
+from ._placement import outside_spheres, random_sequential_insertion
+from ._predict import initialise_events, initialise_tracer_events
 from ._queue import cq_ring_slots, next_event_time
-from .parameters import (SQRT_PI, EDMDParameters, _buffer_rows, _check_int, box_length,
-                         carnahan_starling_chi, default_cell_size)
+from .parameters import SQRT_PI, EDMDParameters, _buffer_rows, _check_int
 
-__all__ = [
-    "EDMDParameters", "EDMDState", "EDMDSimulation", "simulate", "expected_collisions",
-    "compile_kernels",
-    "default_cell_size", "box_length", "carnahan_starling_chi", "ClusteringWarning",
-    "InelasticCollapseError", "OverlapError",
-]
+__all__ = ["EDMDState", "EDMDSimulation", "simulate", "expected_collisions", "compile_kernels",
+           "ClusteringWarning", "InelasticCollapseError", "OverlapError", "UNITS"]
 
 #: Thresholds of the clustering diagnostic (recorded; a warning when exceeded).
 SHEAR_THRESHOLD = 4.0       # |u_k| sqrt(N m / T): 1 on average for a homogeneous gas
@@ -80,6 +76,14 @@ class OverlapError(RuntimeError):
     """Two spheres overlap: the event-driven integration has lost a collision."""
 
 
+def _finite_rows(name, values, n):
+    """A copy of ``values`` as a finite (n, 3) float array (ValueError naming ``name``)."""
+    arr = np.array(values, dtype=np.float64, copy=True)
+    if arr.shape != (n, 3) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be a finite ({n}, 3) array, got shape {arr.shape}")
+    return arr
+
+
 def _aligned(shape, dtype):
     """A zeroed C array whose rows start on 64-byte boundaries (one cache line per row)."""
     nbytes = int(np.prod(shape)) * np.dtype(dtype).itemsize
@@ -92,25 +96,34 @@ def _aligned(shape, dtype):
 class EDMDState:
     """All arrays of a running simulation (what the Numba kernels act on).
 
-    Per particle, in the rows the event loop reads (``_kernels``): ``P`` (N, 8)
-    float64, one cache line: position at the particle's own time (in [0, L)),
-    that time ``tloc``, velocity, radius (views: :attr:`pos`, :attr:`tloc`,
-    :attr:`vel`; the radius column is a copy of ``rad``); ``IE`` (N, 16) int32, one
-    cache line, read by the particle's own events: pending event (type, partner or
-    face, partner count), the stored best collision and the cell (cx, cy, cz,
+    Gas spheres (and real tracers), N rows each, in the rows the event loop reads
+    (``_layout``): ``P`` (N, 8) float64, one cache line: position at the particle's own
+    time (in [0, L)), that time ``tloc``, velocity, radius (views: :attr:`pos`,
+    :attr:`tloc`, :attr:`vel`; the radius column is a copy of ``rad``); ``IE`` (N, 16)
+    int32, one cache line, read by the particle's own events: pending event (type,
+    partner or face, partner count), the stored best collision and the cell (cx, cy, cz,
     linear index; view :attr:`cell`); ``TE``: event and stored-best times, a float64
-    (N, 8) view of the IE rows (columns ``T_EV``, ``T_BEST`` = IE's first 16 bytes).  Compact per-particle arrays for what other particles' events read:
-    ``count`` (collisions, invalidates events predicted with a partner), the doubly
-    linked cell lists ``head`` (M^3) / ``nxt`` / ``prv``, and the queue links ``QI``
-    (N, 4: place, next, previous, heap position).  Calendar
-    queue: bucket heap ``sh_id``/``sh_key``, ring and overflow list heads
-    ``bhead``, scalars ``qs``.  Also ``img`` (N,3) int64 box crossings (unwrapped =
-    pos + L img); ``mass``, ``rad`` (radius = sigma_i/2); ``kind`` int8 (0 gas,
-    1 distinct tracer); ``tracer_id`` (analysis index or -1); ``t_last`` (time
-    of the last collision, TC model and collapse watch) and ``fast`` (run length
-    of fast collisions); ``tracer_rows`` (n_tracers,) event rows each tracer has
-    emitted since :meth:`EDMDSimulation.start_counting`.  ``g`` and
-    ``counters`` hold the scalars (``_kernels.G_*``, ``_kernels.C_*``).
+    (N, 8) view of the IE rows (columns ``T_EV``, ``T_BEST`` = IE's first 16 bytes).
+    Compact per-particle arrays for what other particles' events read: ``count``
+    (collisions, invalidates events predicted with a partner), the doubly linked cell
+    lists ``head`` (M^3) / ``nxt`` / ``prv``, and the queue links ``QI`` (N, 4: place,
+    next, previous, heap position).  Calendar queue: bucket heap ``sh_id``/``sh_key``,
+    ring and overflow list heads ``bhead``, scalars ``qs``.  Also ``img`` (N, 3) int64
+    box crossings (unwrapped = pos + L img); ``mass``, ``rad`` (radius = sigma_i/2);
+    ``kind`` int8 (0 gas, 1 distinct real tracer); ``tracer_id`` (analysis index or -1);
+    ``t_last`` (time of the last collision, TC model and collapse watch) and ``fast``
+    (run length of fast collisions).
+
+    Test-particle tracers (N_t rows; no rows in the ``"real"`` model): the same layout in
+    their own arrays, ``TP`` / ``timg`` / ``TIE`` / ``TTE`` (``TIE`` also holds the gas
+    sphere of the last collision, ``_layout.X_PARTNER``), cell lists ``thead`` /
+    ``tnxt`` / ``tprv`` over the gas's grid, their own calendar queue ``TQI``, ``tsh_id``,
+    ``tsh_key``, ``tbhead``, ``tqs`` with its bucket scale in ``tqg``, ``tt_last``,
+    ``tfast``, and their mass ``mass0`` (m0/m) and radius ``rad0``.
+
+    ``tracer_rows`` (N_t,) event rows each tracer has emitted since
+    :meth:`EDMDSimulation.start_counting`.  ``g`` and ``counters`` hold the scalars
+    (``_layout.G_*``, ``_layout.C_*``).
     """
 
     L: float
@@ -135,13 +148,36 @@ class EDMDState:
     qs: np.ndarray
     t_last: np.ndarray
     fast: np.ndarray
+    TP: np.ndarray
+    timg: np.ndarray
+    TIE: np.ndarray
+    TTE: np.ndarray
+    thead: np.ndarray
+    tnxt: np.ndarray
+    tprv: np.ndarray
+    TQI: np.ndarray
+    tsh_id: np.ndarray
+    tsh_key: np.ndarray
+    tbhead: np.ndarray
+    tqs: np.ndarray
+    tqg: np.ndarray
+    tt_last: np.ndarray
+    tfast: np.ndarray
+    mass0: float
+    rad0: float
     tracer_rows: np.ndarray
     g: np.ndarray
     counters: np.ndarray
 
     @property
     def n(self) -> int:
+        """Spheres in the box."""
         return self.P.shape[0]
+
+    @property
+    def n_test(self) -> int:
+        """Test-particle tracers."""
+        return self.TP.shape[0]
 
     @property
     def pos(self) -> np.ndarray:
@@ -170,10 +206,62 @@ class EDMDState:
     def ev_type(self) -> np.ndarray:
         return self.IE[:, E_TYPE]
 
+    @property
+    def tracer_vel(self) -> np.ndarray:
+        """(N_t, 3) view of the test particles' velocities."""
+        return self.TP[:, P_V:P_V + 3]
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the state's arrays (a view of memory already counted, ``TE`` in ``IE``,
+        counted once)."""
+        seen, total = [], 0
+        for value in vars(self).values():
+            if not isinstance(value, np.ndarray):
+                continue
+            if any(np.shares_memory(value, other) for other in seen):
+                continue
+            seen.append(value)
+            total += value.nbytes
+        return int(total)
+
     def next_event_time(self) -> float:
         """Time of the earliest pending event (inf: nothing can happen any more)."""
-        return float(next_event_time(self.TE, self.QI, self.sh_id, self.sh_key, self.bhead,
-                                       self.qs, self.g))
+        t = float(next_event_time(self.TE, self.QI, self.sh_id, self.sh_key, self.bhead,
+                                  self.qs, self.g))
+        if self.n_test:
+            t = min(t, float(next_event_time(self.TTE, self.TQI, self.tsh_id, self.tsh_key,
+                                             self.tbhead, self.tqs, self.tqg)))
+        return t
+
+
+def _rows(n, columns, dtype):
+    """Per-particle rows of one cache line each (empty for n = 0)."""
+    return _aligned((n, columns), dtype)
+
+
+def _event_rows(n):
+    """(IE, TE): the integer event rows and the float64 view of their first 16 bytes."""
+    IE = _rows(n, N_IE, np.int32)
+    IE[:, E_TYPE] = NO_EVENT
+    IE[:, E_PARTNER] = -1
+    IE[:, B_PARTNER] = -1
+    IE[:, X_PARTNER] = -1
+    # the event and stored-best times share IE's rows (its first 16 bytes): one line
+    TE = IE.view(np.float64)
+    TE[:, T_EV] = np.inf
+    TE[:, T_BEST] = np.inf
+    return IE, TE
+
+
+def _queue_arrays(n):
+    """(QI, sh_id, sh_key, bhead, qs) of an empty calendar queue of n particles."""
+    ix = np.int32
+    nb_ring = cq_ring_slots(n)
+    qs = np.zeros(N_QS, np.int64)
+    qs[QS_NB] = nb_ring
+    return (np.full((n, 4), Q_NONE, ix), np.zeros(n, ix), np.full(n, np.inf),
+            np.full(nb_ring + 1, -1, ix), qs)
 
 
 class EDMDSimulation:
@@ -184,13 +272,19 @@ class EDMDSimulation:
     params : EDMDParameters
     seed : int
         Fixes the initial configuration (numpy PCG64); the dynamics is
-        deterministic after the start, so a seed fixes the run bit for bit.
+        deterministic after the start, so a seed fixes the run bit for bit.  The
+        spheres of the box draw from ``PCG64(seed)``, test particles from their own
+        stream (``SeedSequence(seed).spawn(1)[0]``), so the gas starts (and runs) the
+        same with or without them.
     positions, velocities : (N, 3) arrays, optional
-        Start from this state instead of the random one (positions are
-        wrapped into the box; they must not overlap).
+        Start the spheres of the box from this state instead of the random one
+        (positions are wrapped into the box; they must not overlap).
+    tracer_positions, tracer_velocities : (N_t, 3) arrays, optional
+        The same for test particles (outside every gas sphere).
     """
 
-    def __init__(self, params: EDMDParameters, seed: int = 0, *, positions=None, velocities=None):
+    def __init__(self, params: EDMDParameters, seed: int = 0, *, positions=None, velocities=None,
+                 tracer_positions=None, tracer_velocities=None):
         if not isinstance(params, EDMDParameters):
             raise ValueError(f"params must be EDMDParameters, got {type(params).__name__}")
         _check_int("seed", seed, 0)
@@ -199,6 +293,7 @@ class EDMDSimulation:
         p = params
         n = int(p.particles)
         nt = p.tracers
+        n_test = p.test_particles
         L = p.box_length
         w = p.resolved_cell_size()
         m = int(round(L / w))
@@ -206,92 +301,133 @@ class EDMDSimulation:
         mass = np.ones(n)
         rad = np.full(n, 0.5)
         tracer_id = np.full(n, -1, np.int64)
-        tracer_id[:nt] = np.arange(nt)
-        if p.box_tracers:
+        if p.all_gas_tracers:
+            tracer_id[:] = np.arange(n)
+        elif p.box_tracers:
+            tracer_id[:nt] = np.arange(nt)
             kind[:nt] = 1
             mass[:nt] = p.mass_ratio
             rad[:nt] = 0.5 * p.size_ratio
         rng = np.random.Generator(np.random.PCG64(self.seed))
-        if positions is None:
-            # insert the largest spheres first: RSA then fails only near jamming
-            order = np.argsort(-rad, kind="stable")
-            tries = 200
-            pos = None
-            for _ in range(20):
-                u = rng.random((tries * n, 3))
-                placed, used = random_sequential_insertion(L, rad[order], tries, u)
-                if used >= 0:
-                    pos = np.empty_like(placed)
-                    pos[order] = placed
-                    break
-            if pos is None:
-                raise ValueError(f"could not place {n} spheres without overlap at packing fraction "
-                                 f"{p.packing_fraction:.3f}; lower --density")
-        else:
-            pos = np.array(positions, dtype=np.float64, copy=True)
-            if pos.shape != (n, 3) or not np.all(np.isfinite(pos)):
-                raise ValueError(f"positions must be a finite ({n}, 3) array, got shape {pos.shape}")
-            pos = np.mod(pos, L)
-            pos[pos >= L] = 0.0
+        pos = self._box_positions(positions, rng, rad, L)
         if velocities is None:
             vel = rng.standard_normal((n, 3)) / np.sqrt(mass)[:, None]
             vel -= (mass[:, None] * vel).sum(axis=0) / mass.sum()
         else:
-            vel = np.array(velocities, dtype=np.float64, copy=True)
-            if vel.shape != (n, 3) or not np.all(np.isfinite(vel)):
-                raise ValueError(f"velocities must be a finite ({n}, 3) array, got shape {vel.shape}")
+            vel = _finite_rows("velocities", velocities, n)
         ncell = m ** 3
         # One 64-byte row of floats (P) and one of 32-bit integers (IE) per particle: an
         # event touches few cache lines (the loop is bound by memory at N = 32000; docs/edmd.md)
         ix = np.int32
-        P = _aligned((n, 8), np.float64)
+        P = _rows(n, 8, np.float64)
         P[:, P_X:P_X + 3] = pos
         P[:, P_V:P_V + 3] = vel
         P[:, P_R] = rad
-        IE = _aligned((n, N_IE), ix)
-        IE[:, E_TYPE] = NO_EVENT
-        IE[:, E_PARTNER] = -1
-        IE[:, B_PARTNER] = -1
-        # the event and stored-best times share IE's rows (its first 16 bytes): one line
-        TE = IE.view(np.float64)
-        TE[:, T_EV] = np.inf
-        TE[:, T_BEST] = np.inf
-        nb_ring = cq_ring_slots(n)
-        qs = np.zeros(N_QS, np.int64)
-        qs[QS_NB] = nb_ring
+        IE, TE = _event_rows(n)
+        QI, sh_id, sh_key, bhead, qs = _queue_arrays(n)
+        rad0 = 0.5 * p.size_ratio
+        TP = _rows(n_test, 8, np.float64)
+        TIE, TTE = _event_rows(n_test)
+        TQI, tsh_id, tsh_key, tbhead, tqs = _queue_arrays(n_test)
         st = EDMDState(
             L=L, m=m, w=L / m, P=P, img=np.zeros((n, 3), np.int64), mass=mass, rad=rad,
             kind=kind, tracer_id=tracer_id, IE=IE, TE=TE,
             count=np.zeros(n, ix), head=np.full(ncell, -1, ix), nxt=np.full(n, -1, ix),
-            prv=np.full(n, -1, ix), QI=np.full((n, 4), Q_NONE, ix),
-            sh_id=np.zeros(n, ix), sh_key=np.full(n, np.inf),
-            bhead=np.full(nb_ring + 1, -1, ix), qs=qs,
+            prv=np.full(n, -1, ix), QI=QI, sh_id=sh_id, sh_key=sh_key, bhead=bhead, qs=qs,
             t_last=np.full(n, -np.inf), fast=np.zeros(n, np.int64),
-            tracer_rows=np.zeros(nt, np.int64), g=np.zeros(N_G), counters=np.zeros(N_C, np.int64))
+            TP=TP, timg=np.zeros((n_test, 3), np.int64), TIE=TIE, TTE=TTE,
+            thead=np.full(ncell if n_test else 1, -1, ix), tnxt=np.full(n_test, -1, ix),
+            tprv=np.full(n_test, -1, ix), TQI=TQI, tsh_id=tsh_id, tsh_key=tsh_key,
+            tbhead=tbhead, tqs=tqs, tqg=np.zeros(N_G), tt_last=np.full(n_test, -np.inf),
+            tfast=np.zeros(n_test, np.int64), mass0=float(p.mass_ratio), rad0=rad0,
+            tracer_rows=np.zeros(nt, np.int64), g=np.zeros(N_G),
+            counters=np.zeros(N_C, np.int64))
         build_cells(st.P, st.w, st.m, st.IE, st.head, st.nxt, st.prv)
         self.state = st
         gap, i, j = self.min_gap()
         if gap < -1e-12:
             raise OverlapError(f"initial configuration overlaps: particles {i} and {j} at "
                                f"{(1 + gap):.6f} of their contact distance")
+        if n_test:
+            trng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(self.seed)
+                                                       .spawn(1)[0]))
+            TP[:, P_X:P_X + 3] = self._test_positions(tracer_positions, trng, pos, rad, rad0, L)
+            if tracer_velocities is None:
+                TP[:, P_V:P_V + 3] = trng.standard_normal((n_test, 3)) / math.sqrt(p.mass_ratio)
+            else:
+                TP[:, P_V:P_V + 3] = _finite_rows("tracer_velocities", tracer_velocities, n_test)
+            TP[:, P_R] = rad0
+            build_cells(TP, st.w, st.m, TIE, st.thead, st.tnxt, st.tprv)
         eg, et = kinetic_energies(vel, mass, kind)
         g = st.g
         g[G_E_GAS] = eg
         g[G_E_TR] = et
         g[G_E_REF] = eg + et
+        g[G_E_TEST] = 0.5 * p.mass_ratio * float(np.sum(TP[:, P_V:P_V + 3] ** 2))
         g[G_LAMBDA] = 1.0
         g[G_RESCALE_AT] = p.rescale_fraction if (p.alpha < 1 or p.alpha0 < 1) else 0.0
         initialise_events(st.P, st.kind, st.count, st.IE, st.TE, st.head, st.nxt, st.m, st.L,
-                            st.w, 0.0, st.QI, st.sh_id, st.sh_key, st.bhead, st.qs, st.g,
-                            st.counters)
+                          st.w, 0.0, st.QI, st.sh_id, st.sh_key, st.bhead, st.qs, st.g,
+                          st.counters)
+        if n_test:
+            initialise_tracer_events(st.TP, st.TIE, st.TTE, st.P, st.count, st.head, st.nxt,
+                                     st.m, st.L, st.w, 0.0, st.TQI, st.tsh_id, st.tsh_key,
+                                     st.tbhead, st.tqs, st.tqg, st.counters)
         tau = p.mean_free_time
         self._tc = p.tc * tau
         self._collapse_dt = p.collapse_time * tau
-        cap = _buffer_rows(p.tracers)
+        cap = _buffer_rows(nt)
         self._buffer = CollisionEvents.empty(cap)
         self._tphys = np.zeros(cap)
         #: rows a tracer may emit (None: no limit); see :meth:`start_counting`
         self.tracer_quota = None
+
+    def _box_positions(self, positions, rng, rad, L):
+        """Random overlap-free positions of the spheres of the box, or the given ones."""
+        p = self.params
+        n = rad.shape[0]
+        if positions is not None:
+            pos = _finite_rows("positions", positions, n)
+            pos = np.mod(pos, L)
+            pos[pos >= L] = 0.0
+            return pos
+        # insert the largest spheres first: RSA then fails only near jamming
+        order = np.argsort(-rad, kind="stable")
+        tries = 200
+        for _ in range(20):
+            u = rng.random((tries * n, 3))
+            placed, used = random_sequential_insertion(L, rad[order], tries, u)
+            if used >= 0:
+                pos = np.empty_like(placed)
+                pos[order] = placed
+                return pos
+        raise ValueError(f"could not place {n} spheres without overlap at packing fraction "
+                         f"{p.packing_fraction:.3f}; lower --density")
+
+    def _test_positions(self, positions, rng, gas_pos, gas_rad, rad0, L):
+        """Uniform random positions of the test particles outside every gas sphere (drawn
+        again where one falls inside), or the given ones (checked)."""
+        n_test = self.params.test_particles
+        if positions is not None:
+            pos = np.mod(_finite_rows("tracer_positions", positions, n_test), L)
+            pos[pos >= L] = 0.0
+            inside = ~outside_spheres(L, gas_pos, gas_rad, rad0, pos / L)
+            if np.any(inside):
+                raise ValueError(f"tracer_positions: test particle {int(np.argmax(inside))} "
+                                 "starts inside a gas sphere")
+            return pos
+        pos = np.empty((n_test, 3))
+        todo = np.arange(n_test)
+        for _ in range(1000):
+            u = rng.random((todo.size, 3))
+            ok = outside_spheres(L, gas_pos, gas_rad, rad0, u)
+            pos[todo[ok]] = u[ok] * L
+            todo = todo[~ok]
+            if todo.size == 0:
+                return pos
+        raise ValueError(f"could not place {n_test} test particles outside the gas spheres "
+                         f"(the gas at packing fraction {self.params.packing_fraction:.3f} "
+                         "leaves them no room): lower --size-ratio or --density")
 
     def start_counting(self, quota=None):
         """From now on each tracer emits rows for its next ``quota`` collisions only.
@@ -325,15 +461,27 @@ class EDMDSimulation:
 
     @property
     def collisions(self) -> int:
+        """Collisions of any kind (gas-gas and tracer-gas)."""
         c = self.state.counters
         return int(c[C_COLL_GG] + c[C_COLL_TG])
+
+    @property
+    def gas_collisions(self) -> int:
+        """Gas-gas collisions."""
+        return int(self.state.counters[C_COLL_GG])
+
+    @property
+    def box_collisions(self) -> int:
+        """The collisions of the box's clock: all of them with real tracers (they are spheres
+        of the box), the gas-gas ones with test particles (the gas's own clock)."""
+        return self.gas_collisions if self.params.tracer_model == "test" else self.collisions
 
     @property
     def events(self) -> int:
         return int(self.state.counters[C_EVENTS])
 
     def positions(self):
-        """(wrapped positions, image flags) of all particles at the current MD time."""
+        """(wrapped positions, image flags) of the spheres of the box at the current MD time."""
         st = self.state
         pos = np.empty((st.n, 3))
         img = np.empty_like(st.img)
@@ -344,45 +492,88 @@ class EDMDSimulation:
         pos, img = self.positions()
         return pos + self.state.L * img
 
+    def tracer_positions(self):
+        """(wrapped positions, image flags) of the test particles at the current MD time."""
+        st = self.state
+        pos = np.empty((st.n_test, 3))
+        img = np.empty_like(st.timg)
+        positions_at(self.time, st.TP[:, P_X:P_X + 3], st.TP[:, P_V:P_V + 3], st.TP[:, P_T],
+                     st.timg, st.L, pos, img)
+        return pos, img
+
+    def unwrapped_tracer_positions(self) -> np.ndarray:
+        pos, img = self.tracer_positions()
+        return pos + self.state.L * img
+
     def min_gap(self):
-        """(min |r_ij|/sigma_ij - 1, i, j) over interacting pairs at the current time."""
+        """(min |r_ij|/sigma_ij - 1, i, j) over interacting pairs of the box at the current time."""
         st = self.state
         return min_gap(float(st.g[G_T]), st.pos, st.vel, st.tloc, st.rad, st.kind, st.cell,
-                         st.head, st.nxt, st.m, st.L)
+                       st.head, st.nxt, st.m, st.L)
+
+    def tracer_overlaps(self, tolerance: float = 1e-9):
+        """Test particles inside gas spheres: (overlapping pairs, pairs no collision explains,
+        the worst such gap |r|/s - 1, its test particle, its gas sphere); see
+        ``_diagnostics.tracer_overlaps``.  No rows: (0, 0, 0.0, -1, -1)."""
+        st = self.state
+        if not st.n_test:
+            return 0, 0, 0.0, -1, -1
+        tp = st.TP
+        return tracer_overlaps(float(st.g[G_T]), tp[:, P_X:P_X + 3], tp[:, P_V:P_V + 3],
+                               tp[:, P_T], tp[:, P_R], st.TIE[:, E_CELL:E_CELL + 3], st.tt_last,
+                               st.pos, st.vel, st.tloc, st.rad, st.t_last, st.head, st.nxt,
+                               st.m, st.L, tolerance)
 
     def check_overlaps(self, tolerance: float = 1e-9):
+        """Raise OverlapError if two spheres of the box overlap, or a test particle is inside
+        a gas sphere it did not enter at a collision; returns the smallest gap of the box."""
         gap, i, j = self.min_gap()
         if gap < -tolerance:
             raise OverlapError(
                 f"particles {i} and {j} overlap at t = {self.time:.6g} (distance "
                 f"{1 + gap:.9f} of contact): a collision was missed. This is a bug or a "
                 "collapse artefact; rerun with --tc or report it")
+        _, unexplained, worst, k, j = self.tracer_overlaps(tolerance)
+        if unexplained:
+            raise OverlapError(
+                f"test particle {k} is inside gas sphere {j} at t = {self.time:.6g} (distance "
+                f"{1 + worst:.9f} of contact) without a collision that let it in "
+                f"({unexplained} such pairs): a collision was missed. This is a bug; report it")
         return gap
 
     def kinetic_energy(self) -> float:
+        """Kinetic energy of the spheres of the box (test particles not included)."""
         eg, et = kinetic_energies(self.state.vel, self.state.mass, self.state.kind)
         return eg + et
 
-    # -------------------------------------------------------------- running
-    def advance(self, *, collisions=None, md_time=None, physical_time=None, rows=None,
-                on_events=None):
-        """Run until a total collision count, an MD time, a physical time or a number of rows.
+    def tracer_kinetic_energy(self) -> float:
+        """Kinetic energy of the test particles."""
+        v = self.state.tracer_vel
+        return 0.5 * self.state.mass0 * float(np.sum(v * v))
 
-        Stops at the first of: ``collisions`` collisions in total, MD time
-        ``md_time``, physical time ``physical_time``, ``rows`` tracer-event rows
-        delivered by this call (one more at most in the equal-tracer case, where
-        a collision gives two rows).  ``on_events(chunk, physical_time)``
-        receives every filled buffer of tracer events (a :class:`CollisionEvents`
-        view and the (n,) physical times of its rows; copy them to keep them).
-        Returns the number of rows delivered.
+    # -------------------------------------------------------------- running
+    def advance(self, *, collisions=None, gas_collisions=None, md_time=None,
+                physical_time=None, rows=None, on_events=None):
+        """Run until a collision count, an MD time, a physical time or a number of rows.
+
+        Stops at the first of: ``collisions`` collisions of any kind in total,
+        ``gas_collisions`` gas-gas collisions in total, MD time ``md_time``, physical
+        time ``physical_time``, ``rows`` tracer-event rows delivered by this call (one
+        more at most in the equal-tracer case, where a collision gives two rows).
+        ``on_events(chunk, physical_time)`` receives every filled buffer of tracer
+        events (a :class:`CollisionEvents` view and the (n,) physical times of its rows;
+        copy them to keep them).  Returns the number of rows delivered.
         """
         st = self.state
         big = np.iinfo(np.int64).max
         cstop = big if collisions is None else int(collisions)
+        gstop = big if gas_collisions is None else int(gas_collisions)
         tmd = np.inf if md_time is None else float(md_time)
         tph = np.inf if physical_time is None else float(physical_time)
-        if cstop == big and tmd == np.inf and tph == np.inf and rows is None:
-            raise ValueError("advance needs collisions=, md_time=, physical_time= or rows=")
+        if (cstop == big and gstop == big and tmd == np.inf and tph == np.inf
+                and rows is None):
+            raise ValueError("advance needs collisions=, gas_collisions=, md_time=, "
+                             "physical_time= or rows=")
         b = self._buffer
         cap = len(b)
         delivered = 0
@@ -398,13 +589,14 @@ class EDMDSimulation:
                 collapse_dt=self._collapse_dt, collapse_count=p.collapse_collisions,
                 out=bb, out_tphys=self._tphys[:room],
                 quota=big if self.tracer_quota is None else self.tracer_quota,
-                collision_stop=cstop, t_stop_md=tmd, t_stop_phys=tph)
+                collision_stop=cstop, gas_collision_stop=gstop, t_stop_md=tmd, t_stop_phys=tph)
             nout = run_events(*args.values())
             if nout and on_events is not None:
                 on_events(b.head(nout), self._tphys[:nout])
             delivered += nout
             self._raise_on_status()
-            if (self.collisions >= cstop or self.time >= tmd or self.physical_time >= tph
+            if (self.collisions >= cstop or self.gas_collisions >= gstop or self.time >= tmd
+                    or self.physical_time >= tph
                     or (rows is not None and delivered >= rows)
                     or st.next_event_time() == np.inf
                     or (nout == 0 and self.events == events_before)):
@@ -418,20 +610,23 @@ class EDMDSimulation:
         if status == OK:
             return
         i, j = int(c[C_STATUS_I]), int(c[C_STATUS_J])
+        who = (f"test particle {i} and gas sphere {j}" if c[C_STATUS_TRACER]
+               else f"particles {i} and {j}")
         if status == COLLAPSE:
             raise InelasticCollapseError(
-                f"inelastic collapse at t = {self.time:.6g}: particles {i} and {j} collided more "
+                f"inelastic collapse at t = {self.time:.6g}: {who} collided more "
                 f"than {self.params.collapse_collisions} times in a row within "
                 f"{self.params.collapse_time:g} mean free times of each other. Use the TC model "
                 "(--tc T_C, e.g. --tc 1e-4: collisions less than T_C mean free times after the "
                 "previous one are elastic), a larger alpha, or a more dilute gas")
         if status == OVERLAP:
             raise OverlapError(
-                f"particles {i} and {j} overlap at their collision at t = {self.time:.6g}: the event "
+                f"{who} overlap at their collision at t = {self.time:.6g}: the event "
                 "prediction lost a collision (round-off in a collapse?); rerun with --tc")
         if status == NONFINITE:
+            which = "test particle" if c[C_STATUS_TRACER] else "particle"
             raise InelasticCollapseError(
-                f"event times stopped advancing at t = {self.time:.6g} (particle {i}): the "
+                f"event times stopped advancing at t = {self.time:.6g} ({which} {i}): the "
                 "collision sequence has collapsed below double precision. Use the TC model "
                 "(--tc T_C), a larger alpha, or a more dilute gas")
         raise RuntimeError(f"EDMD kernel returned unknown status {status}")
@@ -459,7 +654,10 @@ class EDMDSimulation:
             "a2": 0.6 * float(np.mean(v2 ** 2)) / float(np.mean(v2)) ** 2 - 1.0,
             "rescale_factor": lam,
         }
-        if not p.all_gas_tracers:
+        if st.n_test:
+            out["temperature_ratio"] = (2.0 * self.tracer_kinetic_energy()
+                                        / (3 * st.n_test)) / t_md
+        elif not p.all_gas_tracers:
             vt = st.vel[~gas]
             e_t = 0.5 * float(np.sum(st.mass[~gas] * np.einsum("ij,ij->i", vt, vt)))
             out["temperature_ratio"] = (2.0 * e_t / (3 * vt.shape[0])) / t_md
@@ -479,7 +677,8 @@ class EDMDSimulation:
         return out
 
     def _collisions_per_particle(self) -> float:
-        return 2.0 * self.collisions / self.state.n
+        """Collisions per sphere of the box on the box's clock (:attr:`box_collisions`)."""
+        return 2.0 * self.box_collisions / self.state.n
 
 
 def _counter_snapshot(sim):
@@ -489,9 +688,10 @@ def _counter_snapshot(sim):
 
 def expected_collisions(params: EDMDParameters) -> float:
     """Estimated collisions of any kind (gas-gas and tracer-gas, transient included) of one
-    replica: the unit in which :func:`simulate` reports progress.  Good to ~20 % (the
-    Maxwellian frequency ratio nu0/nu, Eq. Upsilon-def, and a Poisson model of the slowest
-    tracer, ~ 4/sqrt(Q) extra)."""
+    replica: the unit in which :func:`simulate` reports progress.  Good to ~20 %: tracer
+    collisions per gas-gas collision 2 N_t Upsilon / N_gas, Upsilon = nu0/nu the Maxwellian
+    collision-frequency ratio (paper Eq. (Upsilon-def)), and a Poisson model of the slowest
+    tracer, ~ 4/sqrt(Q) extra."""
     import theory
 
     p = params
@@ -500,9 +700,13 @@ def expected_collisions(params: EDMDParameters) -> float:
     rows = p.emitted_rows * (1.0 + 4.0 / math.sqrt(q))
     if p.all_gas_tracers:
         return float(transient + rows / 2.0)  # every collision gives two tracer rows
-    ratio = p.gas_particles / (2.0 * p.tracers * float(
-        theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)))
-    return float(transient + rows * (1.0 + ratio))
+    # tracer-gas collisions per gas-gas collision
+    per_gas = 2.0 * p.tracers * float(
+        theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)) / p.gas_particles
+    if p.tracer_model == "test":
+        # the transient counts gas-gas collisions; the test particles collide meanwhile
+        transient *= 1.0 + per_gas
+    return float(transient + rows * (1.0 + 1.0 / per_gas))
 
 
 def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=None, *,
@@ -572,10 +776,14 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
             progress(done - reported[0])
             reported[0] = done
 
+    # the box's clock: collisions of any kind with real tracers, gas-gas ones with test
+    # particles (so the gas alone sets the transient and the samples)
+    box_clock = "gas_collisions" if p.tracer_model == "test" else "collisions"
+
     # ---- transient (events dropped)
     target = int(math.ceil(p.equilibration * n / 2))
-    while sim.collisions < target:
-        sim.advance(collisions=min(target, sim.collisions + per_sample))
+    while sim.box_collisions < target:
+        sim.advance(**{box_clock: min(target, sim.box_collisions + per_sample)})
         take_sample()
         report()
         if st.next_event_time() == np.inf:
@@ -600,7 +808,12 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
 
         species = np.where(st.tracer_id >= 0, 1, 0).astype(np.int8) if not p.all_gas_tracers \
             else np.zeros(n, np.int8)
-        writer = H5MDWriter(trajectory, st.L, species, st.mass, st.rad, p.to_dict(), sim.seed, UNITS)
+        # test particles follow the spheres of the box, as tracers (species 1)
+        nt = st.n_test
+        writer = H5MDWriter(trajectory, st.L, np.concatenate([species, np.ones(nt, np.int8)]),
+                            np.concatenate([st.mass, np.full(nt, st.mass0)]),
+                            np.concatenate([st.rad, np.full(nt, st.rad0)]), p.to_dict(),
+                            sim.seed, UNITS)
     if collision_log is not None:
         from .io import CollisionLogWriter
 
@@ -608,7 +821,12 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
 
     def frame():
         pos, img = sim.positions()
-        writer.write_frame(sim.events, sim.time, pos, img, np.ascontiguousarray(st.vel),
+        vel = st.vel
+        if st.n_test:
+            tpos, timg = sim.tracer_positions()
+            pos, img = np.concatenate([pos, tpos]), np.concatenate([img, timg])
+            vel = np.concatenate([vel, st.tracer_vel])
+        writer.write_frame(sim.events, sim.time, pos, img, np.ascontiguousarray(vel),
                            sim.physical_time)
 
     def consume(chunk, tphys):
@@ -625,15 +843,15 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
             frame()
             clock0 = sim.time if frame_clock == "md" else sim.physical_time
             next_frame = clock0 + frame_interval
-        next_sample = sim.collisions + per_sample
+        next_sample = sim.box_collisions + per_sample
         while counted[0] < total:
             kw = {}
             if next_frame is not None:
                 kw["md_time" if frame_clock == "md" else "physical_time"] = next_frame
-            sim.advance(collisions=next_sample, rows=total - counted[0],
-                        on_events=consume, **kw)
+            kw[box_clock] = next_sample
+            sim.advance(rows=total - counted[0], on_events=consume, **kw)
             report()
-            if sim.collisions >= next_sample:
+            if sim.box_collisions >= next_sample:
                 take_sample()
                 next_sample += per_sample
             if next_frame is not None:
@@ -715,7 +933,10 @@ def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
     if not p.all_gas_tracers and d_gg > 0:
         # nu0/nu: counted tracer-gas collisions per tracer over gas-gas collisions per gas particle
         out["collision_frequency_ratio"] = (d_tg / nt) / (2.0 * d_gg / ng)
-        ie_t = g[G_INT_E_TR] - g0[G_INT_E_TR]
+        if st.n_test:
+            ie_t = g[G_INT_E_TEST] - g0[G_INT_E_TEST]
+        else:
+            ie_t = g[G_INT_E_TR] - g0[G_INT_E_TR]
         ie_g = g[G_INT_E_GAS] - g0[G_INT_E_GAS]
         out["temperature_ratio"] = (ie_t / nt) / (ie_g / ng)
     else:
@@ -729,7 +950,8 @@ def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
         if len(samples) >= 2 and (p.alpha < 1):
             s0, s1 = samples[0], samples[-1]
             ds = (s1["collisions_per_particle"] - s0["collisions_per_particle"])
-            # gas collisions per gas particle between the samples equal ds only without tracers
+            # gas collisions per gas particle between the samples equal ds only without real
+            # tracers (test particles: ds counts gas-gas collisions only)
             if ds > 0:
                 out["cooling_rate"] = -math.log(s1["temperature"] / s0["temperature"]) / ds
     return out
@@ -745,4 +967,7 @@ def compile_kernels() -> float:
                        equilibration=1.0, max_lag=2,
                        msd_max_collisions=2)
     simulate(p, seed=0)
+    simulate(EDMDParameters(alpha=0.9, alpha0=0.8, mass_ratio=2.0, gas_particles=64, tracers=16,
+                            density=0.05, tracer_collisions=64, equilibration=1.0, max_lag=2,
+                            msd_max_collisions=2), seed=0)
     return _time.perf_counter() - t0

@@ -116,8 +116,12 @@ def build_parameters(args):
             params = _with_tracer_count(args, alpha0, fields)
     except ValueError as exc:
         text = str(exc).replace("gas_particles", "particles")
+        count = "--tracers"
         if args.tracer_fraction is not None:  # the count came from the fraction
-            text = text.replace("tracers=", f"tracer_fraction={args.tracer_fraction:g} gives ", 1)
+            text = text.replace("tracers=", f"tracer_fraction={args.tracer_fraction:g} gives "
+                                            "tracers=", 1)
+            count = "--tracer-fraction"
+        text = text.replace("use fewer tracers", f"use a smaller {count}")
         raise UsageError(in_option_names(text, OPTION_FIELDS)) from None
     if params.collisions_per_tracer < 1:
         raise UsageError(f"--tracer-collisions {total} over {args.replicas} replicas gives less than "
