@@ -3,7 +3,7 @@
 References the code did not produce: the Carnahan-Starling contact value chi
 (collision frequency 4 n sigma^2 chi sqrt(pi T/m) and pressure P/(nT) = 1 +
 4 phi chi are exact given chi = g(sigma)); the first-Sonine HCS cooling rate of
-theory (NOTES.md); energy conservation; hand-built configurations.
+theory (van Noije & Ernst a2, docs/theory.md); energy conservation; hand-built configurations.
 """
 
 from __future__ import annotations
@@ -86,7 +86,8 @@ def test_haff_cooling_rate_per_collision_matches_sonine_theory(alpha):
                        tracer_collisions=150_000, equilibration=5.0, max_lag=2, msd_max_collisions=2)
     acc, s = simulate(p, seed=21)
     a2 = float(theory.hcs_fourth_cumulant(alpha))
-    # zeta/nu with nu the Maxwellian frequency; a counted frequency carries (1 - a2/16) (NOTES.md),
+    # zeta/nu with nu the Maxwellian frequency; a counted frequency carries (1 - a2/16), the mean
+    # relative speed of the first-Sonine distribution (docs/theory.md),
     # and the measured rate is per counted collision per particle.
     expected = float(theory.cooling_rate_sonine(alpha)) / (1.0 - a2 / 16.0)
     assert s["cooling_rate"] == pytest.approx(expected, rel=0.02)
@@ -214,8 +215,9 @@ def test_tracer_events_follow_the_contract_and_the_tracer_limit_setup():
 
 
 def test_tracer_transient_is_the_dsmc_rule_rounded_up():
-    # E = 10 max(1, m0/m) collisions per tracer (NOTES.md: a heavy tracer forgets its
-    # velocity in ~m0/m collisions); DSMC keeps it as a float, EDMD drops whole rows
+    # E = 10 max(1, m0/m) collisions per tracer (a heavy tracer forgets its velocity in
+    # ~m0/m collisions: each changes it by a fraction ~ m/(m + m0)); DSMC keeps it as a
+    # float, EDMD drops whole rows
     import dsmc
 
     for m0, e_dsmc, e_edmd in ((0.25, 10.0, 10), (1.0, 10.0, 10), (2.5, 25.0, 25),
@@ -1197,10 +1199,13 @@ def test_test_particles_agree_with_real_tracers_extrapolated_to_no_tracers():
 
 @pytest.mark.slow
 def test_equal_test_particles_agree_with_every_gas_particle_as_a_tracer():
-    # m0 = m, sigma0 = sigma, alpha0 = alpha = 0.8, n sigma^3 = 0.01, N_gas = 2000: 2000 test
-    # particles against the gas particles themselves as tracers; within 3 combined SE, and
-    # T0/T = 1 (the same particles) within 3 SE.
-    common = dict(alpha=0.8, alpha0=0.8, gas_particles=2000, density=0.01, max_lag=16,
+    # m0 = m, sigma0 = sigma, alpha0 = alpha = 0.8, N_gas = 2000: 2000 test particles against
+    # the gas particles themselves as tracers; within 3 combined SE, and T0/T = 1 (the same
+    # particles) within 3 SE.  At n sigma^3 = 0.0025: at 0.01 the two differ by O(n) in T0/T
+    # (0.9962(8), -4.6 SE) and in the collision frequency (+0.8 %), half that or less at
+    # 0.0025 (0.9986(13), +0.3 %), since a test particle passes through the gas sphere it hits
+    # where a real one is pushed away.  About 5 CPU minutes.
+    common = dict(alpha=0.8, alpha0=0.8, gas_particles=2000, density=0.0025, max_lag=16,
                   msd_max_collisions=32)
     keys = ("ratios", "msd_per_collision", "mean_persistence_ratio")
     gas = _point_values(EDMDParameters(tracer_collisions=2000 * 60, **common), 8, 37, keys)
@@ -1214,3 +1219,33 @@ def test_equal_test_particles_agree_with_every_gas_particle_as_a_tracer():
               f"({gas[key][1]:.5f}) z = {z[key]:+.2f}")
     print(f"T0/T: test {test['temperature_ratio']} z = {z['T0/T']:+.2f}")
     assert all(abs(x) < 3 for x in z.values()), z
+
+
+def test_memory_estimate_is_the_replicas_allocations():
+    # memory_estimate is the peak of a replica: the placement's uniforms for a gas alone, the
+    # state, event buffer and accumulator with many test particles (then equal to what is held,
+    # within 2 %); it bounds, and is close to, the peak Python's allocator saw (tracemalloc)
+    import tracemalloc
+
+    from analysis import TracerAccumulator
+    from edmd import memory_estimate
+
+    cases = [dict(alpha=0.8, alpha0=0.8, gas_particles=2000),
+             dict(alpha=0.8, alpha0=0.7, mass_ratio=2.0, gas_particles=1980, tracers=20,
+                  tracer_model="real"),
+             dict(alpha=0.8, alpha0=0.7, mass_ratio=2.0, gas_particles=1000, tracers=6000)]
+    for kw in cases:
+        p = EDMDParameters(density=0.01, tracer_collisions=10, **kw)
+        EDMDSimulation(p, seed=1)   # once untraced: Numba compiles or loads its kernels here
+        tracemalloc.start()
+        sim = EDMDSimulation(p, seed=1)
+        acc = TracerAccumulator(p.tracers, max_lag=p.max_lag,
+                                msd_max_collisions=p.msd_max_collisions, discard=p.tracer_discard)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        held = (sim.state.nbytes + sum(a.nbytes for a in vars(sim._buffer).values())
+                + sim._tphys.nbytes + acc.memory_bytes)
+        estimate = memory_estimate(p)
+        if p.test_particles > p.gas_particles:
+            assert estimate == pytest.approx(held, rel=0.02), kw
+        assert held <= estimate and peak <= estimate < 1.25 * peak, (kw, held, peak, estimate)

@@ -1,19 +1,23 @@
-"""How the edmd kernels are compiled: the Numba options, in one place (private).
+"""How the edmd kernels are compiled: the compiler options, in one place (private).
 
-Every kernel module of the package takes its decorators from here:
+Every kernel module of the package takes its decorators and the prefetch hint from
+here, and here from :mod:`toolchain` (the fence around Numba's private options, with a
+plain-Numba fallback):
 
 ``kernel``
     A compiled function that allocates nothing, compiled without Numba's
-    reference-counting runtime (``_nrt=False``): passing the state arrays down
-    the call chain then costs no atomic increments.  ``error_model="numpy"``: a
-    float division by zero gives inf/nan instead of raising, so divisions carry
-    no test-and-branch.
+    reference-counting runtime on the fast path (``refcounting=False``): passing the
+    state arrays down the call chain then costs no atomic increments.
+    ``error_model="numpy"``: a float division by zero gives inf/nan instead of raising,
+    so divisions carry no test-and-branch.
 ``inline``
     The same, inlined at the Numba IR level into its callers (the hot helpers
     of the event loop): an out-of-line call passes every array as an exploded
     struct of about ten words on the stack.
 ``allocating``
     A compiled function that allocates its results (placement, diagnostics).
+``prefetch``
+    :func:`toolchain.prefetch`, a cache hint (no effect on results).
 
 All are cached on disk (``__pycache__`` next to the sources).  Numba's cache
 checks only the source file of the compiled function itself, not the files of
@@ -28,9 +32,10 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-import numba as nb
+import toolchain
+from toolchain import prefetch
 
-__all__ = ["kernel", "inline", "allocating"]
+__all__ = ["kernel", "inline", "allocating", "prefetch"]
 
 _HERE = Path(__file__).resolve().parent
 _STAMP = "edmd-kernel-sources.sha256"
@@ -64,6 +69,6 @@ def _invalidate_stale_cache(directory: Path = _HERE) -> bool:
 
 _invalidate_stale_cache()
 
-kernel = nb.njit(cache=True, _nrt=False, error_model="numpy")
-inline = nb.njit(cache=True, _nrt=False, error_model="numpy", inline="always")
-allocating = nb.njit(cache=True)
+kernel = toolchain.jit(cache=True, refcounting=False, error_model="numpy")
+inline = toolchain.jit(cache=True, refcounting=False, error_model="numpy", inline="always")
+allocating = toolchain.jit(cache=True)

@@ -33,12 +33,10 @@ import math
 
 import numpy as np
 
-from analysis.cache_hints import prefetch
-
 from ._cells import cross_face
 from ._collision import contact_normal, normal_impulse, tc_restitution, watch_collapse
 from ._diagnostics import kinetic_energies
-from ._jit import inline, kernel
+from ._jit import inline, kernel, prefetch
 from ._layout import (C_COLL_GG, C_COLL_TG, C_CROSS, C_ELASTIC_TC, C_EVENTS, C_FULL_SCANS,
                       C_RESCALES, C_STALE, C_STATUS, C_STATUS_I, C_STATUS_J, C_STATUS_TRACER,
                       C_T_CROSS, C_T_EVENTS, C_T_RETESTS, C_T_STALE, COLLAPSE, COLLISION,

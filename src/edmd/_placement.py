@@ -20,10 +20,13 @@ def random_sequential_insertion(L, radii, max_tries, u):
     for i in range(n):
         if radii[i] > rmax:
             rmax = radii[i]
-    m = max(1, int(L / (2.0 * rmax)))
+    # cells of at least the largest contact distance, about one sphere each: a dilute box
+    # would otherwise need (L / sigma)^3 cells; the grid decides nothing, only which placed
+    # spheres a candidate is tested against (all those it could overlap)
+    m = max(1, min(int(L / (2.0 * rmax)), int(round(n ** (1.0 / 3.0)))))
     w = L / m
-    head = -np.ones(m * m * m, np.int64)
-    nxt = -np.ones(n, np.int64)
+    head = np.full(m * m * m, -1, np.int64)
+    nxt = np.full(n, -1, np.int64)
     pos = np.zeros((n, 3))
     k = 0
     ntot = u.shape[0]

@@ -32,9 +32,7 @@ import math
 
 import numpy as np
 
-from analysis.cache_hints import prefetch
-
-from ._jit import inline, kernel
+from ._jit import inline, kernel, prefetch
 from ._layout import (C_Q_REBUILDS, COLLISION, E_PARTNER, E_TYPE, G_Q_INV, G_Q_T0, Q_HPOS,
                       Q_IN_HEAP, Q_LOC, Q_NEXT, Q_NONE, Q_PREV, QS_BCUR, QS_HN, QS_NB, QS_OVER,
                       QS_PF, QS_PFB, QS_RING, QS_RLAST, T_EV)

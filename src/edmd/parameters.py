@@ -384,7 +384,7 @@ def _check_int(name, value, lo):
 #: bucket heap 12, t_last 8, fast 8.
 _SPHERE_BYTES = 64 + 64 + 24 + 8 + 8 + 1 + 8 + 4 + 8 + 16 + 12 + 8 + 8
 #: Bytes per test particle: the TP and TIE rows (64 each), images 24, cell links 8, queue
-#: links 16, bucket heap 12, t_last 8, fast 8, rows emitted 8.
+#: links 16, bucket heap 12, t_last 8, fast 8, rows emitted 8 (212).
 _TEST_PARTICLE_BYTES = 64 + 64 + 24 + 8 + 16 + 12 + 8 + 8 + 8
 #: Random sequential insertion draws 200 tries of 3 uniforms per sphere at once.
 _PLACEMENT_BYTES = 200 * 3 * 8
@@ -413,13 +413,14 @@ def _tracer_bytes(p) -> int:
 
 
 def memory_estimate(params: EDMDParameters) -> int:
-    """Bytes of one replica of ``params``: every per-particle array, the cells, the event
-    queues, the event buffer and the TracerAccumulator state, plus the uniforms the
-    placement of the spheres draws at once (an upper bound of the peak).
+    """Bytes of one replica of ``params`` at its peak: every per-particle array, the cells,
+    the event queues, the event buffer and the TracerAccumulator state, or, if more, the
+    uniforms the placement of the box's spheres draws at once (freed before the rest is
+    allocated).
 
-    Per test particle: 216 bytes of state, 4 rows of 96 bytes of event buffer (the buffer
+    Per test particle: 212 bytes of state, 4 rows of 96 bytes of event buffer (the buffer
     holds 4096 to 2^20 rows) and the accumulator's ~24 (max(K, N_max) + 128) bytes (its
-    position ring) and lag sums.
+    position ring) plus its lag and window sums.
     """
     from ._queue import cq_ring_slots
 
@@ -428,10 +429,13 @@ def memory_estimate(params: EDMDParameters) -> int:
     cells = int(round(p.box_length / p.resolved_cell_size())) ** 3
     state = n * _SPHERE_BYTES + 4 * cells + 4 * cq_ring_slots(n) + 1024
     if p.test_particles:
-        state += (p.test_particles * _TEST_PARTICLE_BYTES + 4 * cells
+        state += (p.test_particles * (_TEST_PARTICLE_BYTES + 3 * 8) + 4 * cells
                   + 4 * cq_ring_slots(p.test_particles))
     else:
         state += 8 * p.tracers                   # rows emitted per real tracer
-    buffers = _buffer_rows(p.tracers) * _ROW_BYTES
-    placement = n * _PLACEMENT_BYTES + p.test_particles * 3 * 8
-    return int(state + buffers + _accumulator_bytes(p, p.tracers) + placement)
+    temporaries = 64 * (n + p.test_particles)    # positions and velocities as they are made
+    steady = (state + temporaries + _buffer_rows(p.tracers) * _ROW_BYTES
+              + _accumulator_bytes(p, p.tracers))
+    # the uniforms, the placement's cells (about one per sphere) and the arrays made before
+    placement = n * (_PLACEMENT_BYTES + 120)
+    return int(max(steady, placement))

@@ -804,13 +804,14 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
     writer = None
     log = None
     if trajectory is not None:
-        from .io import H5MDWriter
+        from .io import GAS, TRACER, H5MDWriter
 
-        species = np.where(st.tracer_id >= 0, 1, 0).astype(np.int8) if not p.all_gas_tracers \
-            else np.zeros(n, np.int8)
-        # test particles follow the spheres of the box, as tracers (species 1)
+        # the counted tracers, also when every particle is one (tracer = gas particle); test
+        # particles follow the spheres of the box, as tracers
         nt = st.n_test
-        writer = H5MDWriter(trajectory, st.L, np.concatenate([species, np.ones(nt, np.int8)]),
+        species = np.where(st.tracer_id >= 0, TRACER, GAS).astype(np.int8)
+        writer = H5MDWriter(trajectory, st.L, np.concatenate([species, np.full(nt, TRACER,
+                                                                               np.int8)]),
                             np.concatenate([st.mass, np.full(nt, st.mass0)]),
                             np.concatenate([st.rad, np.full(nt, st.rad0)]), p.to_dict(),
                             sim.seed, UNITS)

@@ -1,7 +1,9 @@
 """The tracer as a persistent random walker: collisional series and MSD (Secs. III, IV).
 
 Functions of the perseverance ``omega`` (= Omega, Eq. Omegafinal) take any
-array of it, so they apply equally to a measured ratio c_{k+1}/c_k.
+array of it, so they apply equally to a measured ratio c_{k+1}/c_k; given Omega
+they hold in any dimension.  Those of the physical parameters take ``dimension``
+(3: spheres, 2: disks) for the HCS quantities they need.
 
 Validity.  The geometric series sum_k Omega^(k-1) converges only for
 Omega < 1; for Omega >= 1 (unphysical, Sec. IV B) every quantity that needs
@@ -40,7 +42,8 @@ def _omega(omega) -> np.ndarray:
 
 
 def series_converges(omega):
-    """Validity mask of the random-walk MSD: True where the collisional series converges, Omega < 1."""
+    """Validity mask of the random-walk MSD: True where the collisional series converges,
+    Omega < 1."""
     return scalar_or_array(_omega(omega) < 1.0)
 
 
@@ -48,7 +51,8 @@ def persistence_collisions(omega):
     """n~ = -1/ln(Omega), the persistence collisions (Eq. tilden).
 
     Correlations decay as <r1.r_{1+n}> ~ exp(-n/n~) (Eq. descorre).  NaN
-    outside 0 <= Omega < 1 (n~ = 0 at Omega = 0).
+    outside 0 <= Omega < 1 (n~ = 0 at Omega = 0).  Omega < 0, an anti-persistent walk
+    (light tracers among disks), has no persistence: c_k alternates in sign.
     """
     w = _omega(omega)
     ok = (w >= 0.0) & (w < 1.0)
@@ -58,19 +62,19 @@ def persistence_collisions(omega):
 
 
 def series_length(omega, tolerance):
-    """Smallest n >= 0 with Omega^n <= tolerance: how many terms c_k ~ Omega^(k-1) (Eq. rbrkok)
-    it takes for the collisional series to decay by ``tolerance``, n = ceil(ln(tolerance) / ln Omega)
-    (= ceil(-ln(tolerance) n~), Eq. tilden).
+    """Smallest n >= 0 with |Omega|^n <= tolerance: how many terms c_k ~ Omega^(k-1)
+    (Eq. rbrkok) it takes for the collisional series to decay by ``tolerance``,
+    n = ceil(ln(tolerance) / ln |Omega|)
+    (= ceil(-ln(tolerance) n~) for Omega > 0, Eq. tilden).
 
-    ``tolerance`` in (0, 1).  0 at Omega = 0; inf where Omega >= 1 (the series does not decay).
-    Negative Omega raise (c_k would alternate in sign; |Omega| decides, which is not what is meant).
+    ``tolerance`` in (0, 1).  0 at Omega = 0; inf where |Omega| >= 1 (the series does not
+    decay).  For -1 < Omega < 0 (an anti-persistent walk: light tracers among disks) c_k
+    alternates in sign and its magnitude decays as |Omega|^(k-1).
     """
-    w = _omega(omega)
+    w = np.abs(_omega(omega))
     tol = np.asarray(tolerance, dtype=float)
     if not ((tol > 0.0) & (tol < 1.0)).all():
         raise ValueError(f"tolerance must be in (0, 1); got {tolerance!r}")
-    if (w < 0.0).any():
-        raise ValueError(f"omega (perseverance) must be >= 0; got {omega!r}")
     decays = w < 1.0
     with np.errstate(divide="ignore"):   # ln 0 = -inf: n = ceil(ln(tol) / -inf) = 0 at Omega = 0
         n = np.ceil(np.log(tol) / np.log(np.where(decays, w, 0.5)))
@@ -89,7 +93,8 @@ def collisional_series(k, omega):
             raise ValueError("k (index of the collisional series) must be an integer >= 1")
         k_arr = kf.astype(np.int64)
     if (k_arr < 1).any():
-        raise ValueError(f"k (index of the collisional series) must be >= 1; got {int(k_arr.min())}")
+        raise ValueError("k (index of the collisional series) must be >= 1; "
+                         f"got {int(k_arr.min())}")
     w = _omega(omega)
     return scalar_or_array(np.power(w, (k_arr - 1).astype(float)))
 
@@ -113,7 +118,8 @@ def msd_after_collisions(n, omega):
     MSD, Eq. x).  Evaluated without cancellation: as
     [Omega^(N+1) - 1 + (N+1)(1-Omega)]/(1-Omega)^2 with expm1 when
     (N+1)(1-Omega) > 0.1, otherwise by its series
-    sum_j binom(N+1, j+2) (Omega-1)^j, whose first two terms are Eq. (Nsmall).
+    sum_j binom(N+1, j+2) (Omega-1)^j, whose first two terms are Eq. (Nsmall) (the MSD for
+    few collisions, N << n~).
     NaN where Omega >= 1.
     """
     n = check_nonnegative("n", n, "number of collisions")
@@ -150,16 +156,19 @@ def msd_per_collision_finite(n, omega):
     return scalar_or_array(np.asarray(msd_after_collisions(n, omega)) / n)
 
 
-def msd_all_time(t, alpha, alpha0, mass_ratio, size_ratio, *, chi=1.0, chi0=1.0, omega=None):
-    """<R^2(t)>/<r^2> ~ <R_N^2>/<r^2> at N = s0(t) (Eqs. x, MSDRWNfinita, s0t), t in units of tau(0).
+def msd_all_time(t, alpha, alpha0, mass_ratio, size_ratio, *, chi=1.0, chi0=1.0, omega=None,
+                 dimension=3):
+    """<R^2(t)>/<r^2> ~ <R_N^2>/<r^2> at N = s0(t) (Eqs. x, MSDRWNfinita, s0t), t in units of
+    tau(0).
 
     ``omega`` defaults to :func:`theory.perseverance` of the parameters; pass a
     measured value to use that instead.  Replaces the distribution of N at time
     t by its mean (xi_N = delta(N - s0), Sec. IV C 3).  NaN where Omega >= 1.
     """
-    s0 = tracer_collisions(t, alpha, alpha0, mass_ratio, size_ratio, chi=chi, chi0=chi0)
+    kw = dict(chi=chi, chi0=chi0, dimension=dimension)
+    s0 = tracer_collisions(t, alpha, alpha0, mass_ratio, size_ratio, **kw)
     if omega is None:
-        omega = perseverance(alpha, alpha0, mass_ratio, size_ratio, chi=chi, chi0=chi0)
+        omega = perseverance(alpha, alpha0, mass_ratio, size_ratio, **kw)
     return msd_after_collisions(s0, omega)
 
 
@@ -169,25 +178,27 @@ MSD_REGIMES = (
     "diffusive",         # t_n < t < t_zeta: <R^2> ~ s0 ~ t
     "log-ballistic",     # t_zeta < t < t_n: <R^2> ~ s0^2 ~ ln^2 t
     "subdiffusive",      # t > max(t_n, t_zeta): <R^2> ~ s0 ~ ln t
-    "undefined",         # Omega >= 1: no persistence time
+    "undefined",         # Omega >= 1 or Omega < 0: no persistence time
 )
 
 
-def msd_time_scales(alpha, alpha0, mass_ratio, size_ratio, *, chi=1.0, chi0=1.0, omega=None):
+def msd_time_scales(alpha, alpha0, mass_ratio, size_ratio, *, chi=1.0, chi0=1.0, omega=None,
+                    dimension=3):
     """The time scales of the MSD regimes (Sec. IV C), in units of tau(0).
 
     Returns a dict of arrays:
       ``tau0``    tau0(0) = 1/nu0(0) = 1/Upsilon, the tracer's initial mean free time;
       ``t_n``     t_n~ with s0(t_n~) = n~, i.e. t_zeta expm1(n~ tau0(0)/t_zeta)
-                  (= n~ tau0(0) for alpha = 1); NaN where Omega >= 1;
+                  (= n~ tau0(0) for alpha = 1); NaN where Omega >= 1 or Omega < 0;
       ``t_zeta``  Haff's time 2d/(1-alpha^2) (+inf for alpha = 1);
       ``n_tilde`` the persistence collisions (Eq. tilden).
     """
-    ups = np.asarray(upsilon(alpha, alpha0, mass_ratio, size_ratio, chi=chi, chi0=chi0))
+    kw = dict(chi=chi, chi0=chi0, dimension=dimension)
+    ups = np.asarray(upsilon(alpha, alpha0, mass_ratio, size_ratio, **kw))
     if omega is None:
-        omega = perseverance(alpha, alpha0, mass_ratio, size_ratio, chi=chi, chi0=chi0)
+        omega = perseverance(alpha, alpha0, mass_ratio, size_ratio, **kw)
     n_tilde = np.asarray(persistence_collisions(omega))
-    t_zeta = np.asarray(cooling_time(alpha)) * np.ones_like(ups)
+    t_zeta = np.asarray(cooling_time(alpha, dimension=dimension)) * np.ones_like(ups)
     tau0 = 1.0 / ups
     finite = np.isfinite(t_zeta)
     tz_safe = np.where(finite, t_zeta, 1.0)
@@ -201,7 +212,8 @@ def msd_time_scales(alpha, alpha0, mass_ratio, size_ratio, *, chi=1.0, chi0=1.0,
     }
 
 
-def msd_regime(t, alpha, alpha0, mass_ratio, size_ratio, *, chi=1.0, chi0=1.0, omega=None):
+def msd_regime(t, alpha, alpha0, mass_ratio, size_ratio, *, chi=1.0, chi0=1.0, omega=None,
+               dimension=3):
     """Name of the MSD regime (Sec. IV C 3) time t (units of tau(0)) belongs to; one of MSD_REGIMES.
 
     The paper's regimes are separated by "<<"; here the crossover times
@@ -209,7 +221,8 @@ def msd_regime(t, alpha, alpha0, mass_ratio, size_ratio, *, chi=1.0, chi0=1.0, o
     boundary is in a crossover, not deep in the named regime.
     """
     t = check_nonnegative("t", t, "time in units of tau(0)")
-    sc = msd_time_scales(alpha, alpha0, mass_ratio, size_ratio, chi=chi, chi0=chi0, omega=omega)
+    sc = msd_time_scales(alpha, alpha0, mass_ratio, size_ratio, chi=chi, chi0=chi0, omega=omega,
+                         dimension=dimension)
     tau0, t_n, t_zeta = (np.asarray(sc[k]) for k in ("tau0", "t_n", "t_zeta"))
     t, tau0, t_n, t_zeta = np.broadcast_arrays(t, tau0, t_n, t_zeta)
     out = np.full(t.shape, "subdiffusive", dtype=object)
