@@ -757,36 +757,46 @@ def test_progress_counts_every_collision_and_the_estimate_is_close(mass_ratio):
 
 # ------------------------------------------------------------ named kernel interface
 def test_run_events_arguments_are_the_kernels_parameters_by_name():
-    # the one place that builds the event loop's ~40 arguments: its names are the kernel's
-    # parameters in their order, and every state array it passes is the state's own
+    # the one place that builds the event loop's arguments: its names are the kernel's
+    # parameters in their order, every state array it passes is the state's own (the
+    # test-particle arrays in a named tuple, None without test particles)
     import dataclasses
     import inspect
 
     from edmd import EDMDState
-    from edmd._loop import run_events, run_events_arguments
+    from edmd._loop import TRACER_ARRAYS, run_events, run_events_arguments
 
-    p = EDMDParameters(alpha=0.8, alpha0=0.7, mass_ratio=2.0, gas_particles=300, tracers=30,
-                       density=0.02, tracer_collisions=10)
-    sim = EDMDSimulation(p, seed=1)
-    buf = sim._buffer
-    args = run_events_arguments(sim.state, alpha_gg=0.8, alpha_tg=0.7, t_c=0.25, collapse_dt=1e-7,
-                                collapse_count=50, out=buf, out_tphys=sim._tphys, quota=3,
-                                collision_stop=7, gas_collision_stop=5, t_stop_md=11.0,
-                                t_stop_phys=13.0)
-    assert list(args) == list(inspect.signature(run_events.py_func).parameters)
     fields = {f.name for f in dataclasses.fields(EDMDState)}
-    shared = [name for name in args if name in fields]
-    assert len(shared) >= 40
-    for name in shared:
-        assert args[name] is getattr(sim.state, name) or args[name] == getattr(sim.state, name)
-        assert isinstance(args[name], (np.ndarray, int, float)), name
-    assert args["TP"].shape == (30, 8) and args["mass0"] == 2.0
-    assert (args["alpha_gg"], args["alpha_tg"], args["t_c"], args["collapse_dt"],
-            args["collapse_count"], args["quota"], args["collision_stop"],
-            args["gas_collision_stop"], args["t_stop_md"],
-            args["t_stop_phys"]) == (0.8, 0.7, 0.25, 1e-7, 50, 3, 7, 5, 11.0, 13.0)
-    assert args["out_tracer"] is buf.tracer and args["out_vpost"] is buf.v_post
-    assert args["out_tphys"] is sim._tphys and args["n_out_start"] == 0
+    assert set(TRACER_ARRAYS) <= fields
+    for tracers in (30, 0):
+        p = EDMDParameters(alpha=0.8, alpha0=0.7, mass_ratio=2.0, gas_particles=300,
+                           tracers=tracers, density=0.02, tracer_collisions=10)
+        sim = EDMDSimulation(p, seed=1)
+        buf = sim._buffer
+        args = run_events_arguments(sim.state, alpha_gg=0.8, alpha_tg=0.7, t_c=0.25,
+                                    collapse_dt=1e-7, collapse_count=50, out=buf,
+                                    out_tphys=sim._tphys, quota=3, collision_stop=7,
+                                    gas_collision_stop=5, t_stop_md=11.0, t_stop_phys=13.0)
+        assert list(args) == list(inspect.signature(run_events.py_func).parameters)
+        shared = [name for name in args if name in fields]
+        assert len(shared) >= 25
+        for name in shared:
+            value, own = args[name], getattr(sim.state, name)
+            assert value is own if isinstance(own, np.ndarray) else value == own, name
+        if tracers:
+            assert args["tracers"]._fields == TRACER_ARRAYS
+            for name in TRACER_ARRAYS:
+                assert getattr(args["tracers"], name) is getattr(sim.state, name), name
+            assert args["tracers"].TP.shape == (30, 8)
+        else:
+            assert args["tracers"] is None
+        assert args["mass0"] == 2.0
+        assert (args["alpha_gg"], args["alpha_tg"], args["t_c"], args["collapse_dt"],
+                args["collapse_count"], args["quota"], args["collision_stop"],
+                args["gas_collision_stop"], args["t_stop_md"],
+                args["t_stop_phys"]) == (0.8, 0.7, 0.25, 1e-7, 50, 3, 7, 5, 11.0, 13.0)
+        assert args["out_tracer"] is buf.tracer and args["out_vpost"] is buf.v_post
+        assert args["out_tphys"] is sim._tphys and args["n_out_start"] == 0
 
 
 # ------------------------------------------------------------- test-particle tracers

@@ -30,6 +30,7 @@ scale of a hard-sphere system).
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
@@ -174,16 +175,18 @@ def _prefetch_next(P, IE, sh_id, qs):
 @kernel
 def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, L, w,
                QI, sh_id, sh_key, bhead, qs, t_last, fast,
-               TP, timg, TIE, TTE, thead, tnxt, tprv, TQI, tsh_id, tsh_key, tbhead, tqs, tqg,
-               tt_last, tfast, mass0,
+               tracers, mass0,
                alpha_gg, alpha_tg, t_c, collapse_dt, collapse_count,
                g, counters,
                out_tracer, out_time, out_pos, out_vpre, out_vpost, out_tphys, n_out_start,
                tracer_rows, quota, collision_stop, gas_collision_stop, t_stop_md, t_stop_phys):
     """Process events until a stop condition; returns the number of filled output rows.
 
-    The gas's events and, if there are test particles (``TP`` has rows), theirs, in one
-    time order (a gas event first on a tie).  A tracer emits a row for each collision
+    The gas's events and, if there are test particles (``tracers``: a :data:`TracerArrays`
+    of their arrays, None without them), theirs, in one time order (a gas event first on a
+    tie).  ``tracers is None`` is decided when the kernel is compiled (Numba prunes those
+    branches for a None argument), so the loop of a gas without test particles carries none
+    of their code.  A tracer emits a row for each collision
     until it has emitted ``quota`` (``tracer_rows[tid]`` counts them): the counted
     sequences are selected by count, not by a common stopping time, so no tracer's last
     flight is cut short (a common stop biases the completed flights short by
@@ -198,14 +201,29 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
     """
     cap = out_tracer.shape[0]
     nout = n_out_start
-    n_test = TP.shape[0]
+    if tracers is not None:
+        TP = tracers.TP
+        timg = tracers.timg
+        TIE = tracers.TIE
+        TTE = tracers.TTE
+        thead = tracers.thead
+        tnxt = tracers.tnxt
+        tprv = tracers.tprv
+        TQI = tracers.TQI
+        tsh_id = tracers.tsh_id
+        tsh_key = tracers.tsh_key
+        tbhead = tracers.tbhead
+        tqs = tracers.tqs
+        tqg = tracers.tqg
+        tt_last = tracers.tt_last
+        tfast = tracers.tfast
     counters[C_STATUS] = OK
     tlim = min(t_stop_md, g[G_TM0] + (t_stop_phys - g[G_TP0]) / g[G_LAMBDA])
     while True:
         i = cq_top(TE, QI, sh_id, sh_key, bhead, qs, g)
         t = TE[i, T_EV] if i >= 0 else np.inf
         k = -1
-        if n_test > 0:
+        if tracers is not None:
             kt = cq_top(TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
             # the test particle first only if strictly earlier (or its time is NaN)
             if kt >= 0 and t == t and not (TTE[kt, T_EV] >= t):
@@ -238,82 +256,83 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
         if nout + 2 > cap:
             break
         counters[C_EVENTS] += 1
-        if k >= 0:
-            # ------------------------------------------------ a test particle's event
-            counters[C_T_EVENTS] += 1
-            et = TIE[k, E_TYPE]
-            if et == CROSSING:
-                face = TIE[k, E_PARTNER]
-                counters[C_T_CROSS] += 1
-                cross_face(k, t, face, TP, timg, TIE, thead, tnxt, tprv, m, L)
-                predict_tracer_after_crossing(k, t, face, TP, TIE, TTE, P, count, head, nxt,
-                                              m, L, w)
-                cq_update(k, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
-                continue
-            j = np.int64(TIE[k, E_PARTNER])
-            if et != COLLISION or count[j] != TIE[k, E_PCOUNT]:
-                counters[C_T_STALE] += 1
+        if tracers is not None:
+            if k >= 0:
+                # ------------------------------------------------ a test particle's event
+                counters[C_T_EVENTS] += 1
+                et = TIE[k, E_TYPE]
+                if et == CROSSING:
+                    face = TIE[k, E_PARTNER]
+                    counters[C_T_CROSS] += 1
+                    cross_face(k, t, face, TP, timg, TIE, thead, tnxt, tprv, m, L)
+                    predict_tracer_after_crossing(k, t, face, TP, TIE, TTE, P, count, head, nxt,
+                                                  m, L, w)
+                    cq_update(k, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
+                    continue
+                j = np.int64(TIE[k, E_PARTNER])
+                if et != COLLISION or count[j] != TIE[k, E_PCOUNT]:
+                    counters[C_T_STALE] += 1
+                    predict_tracer_full(k, t, TP, TIE, TTE, P, count, head, nxt, m, L, w)
+                    cq_update(k, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
+                    continue
+                g[G_T] = t
+                _integrate_tracers_to(t, g)
+                dtk = t - TP[k, P_T]
+                for a in range(3):
+                    TP[k, a] += TP[k, P_V + a] * dtk
+                TP[k, P_T] = t
+                # the gas sphere where it is now, without moving it (the gas does not feel k)
+                dtj = t - P[j, P_T]
+                n0, n1, n2, dist = contact_normal(TP[k, 0] - (P[j, 0] + P[j, 4] * dtj),
+                                                  TP[k, 1] - (P[j, 1] + P[j, 5] * dtj),
+                                                  TP[k, 2] - (P[j, 2] + P[j, 6] * dtj), L)
+                s = TP[k, P_R] + P[j, P_R]
+                if dist < s * (1.0 - 1e-6):
+                    counters[C_STATUS] = OVERLAP
+                    counters[C_STATUS_I] = k
+                    counters[C_STATUS_J] = j
+                    counters[C_STATUS_TRACER] = 1
+                    break
+                gn = (TP[k, 4] - P[j, 4]) * n0 + (TP[k, 5] - P[j, 5]) * n1 \
+                    + (TP[k, 6] - P[j, 6]) * n2
+                a0, elastic = tc_restitution(alpha_tg, t, t_c, tt_last[k], t_last[j])
+                if elastic:
+                    counters[C_ELASTIC_TC] += 1
+                watch_collapse(k, t, tt_last, tfast, collapse_dt)
+                dp = normal_impulse(mass0, mass[j], a0, gn)
+                row = tracer_rows[k] < quota
+                if row:
+                    tracer_rows[k] += 1
+                    out_tracer[nout] = k
+                    out_time[nout] = t
+                    for a in range(3):
+                        out_pos[nout, a] = TP[k, a] + L * timg[k, a]
+                        out_vpre[nout, a] = TP[k, P_V + a]
+                    out_tphys[nout] = g[G_TP0] + g[G_LAMBDA] * (t - g[G_TM0])
+                e0 = TP[k, 4] ** 2 + TP[k, 5] ** 2 + TP[k, 6] ** 2
+                sk = dp / mass0
+                TP[k, 4] -= sk * n0
+                TP[k, 5] -= sk * n1
+                TP[k, 6] -= sk * n2
+                e1 = TP[k, 4] ** 2 + TP[k, 5] ** 2 + TP[k, 6] ** 2
+                g[G_E_TEST] += 0.5 * mass0 * (e1 - e0)
+                g[G_VIRIAL_TR] += s * abs(dp)
+                if row:
+                    for a in range(3):
+                        out_vpost[nout, a] = TP[k, P_V + a]
+                    nout += 1
+                counters[C_COLL_TG] += 1
+                TIE[k, X_PARTNER] = j
+                TIE[k, X_PCOUNT] = count[j]
                 predict_tracer_full(k, t, TP, TIE, TTE, P, count, head, nxt, m, L, w)
                 cq_update(k, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
+                if tfast[k] > collapse_count:
+                    counters[C_STATUS] = COLLAPSE
+                    counters[C_STATUS_I] = k
+                    counters[C_STATUS_J] = j
+                    counters[C_STATUS_TRACER] = 1
+                    break
                 continue
-            g[G_T] = t
-            _integrate_tracers_to(t, g)
-            dtk = t - TP[k, P_T]
-            for a in range(3):
-                TP[k, a] += TP[k, P_V + a] * dtk
-            TP[k, P_T] = t
-            # the gas sphere where it is now, without moving it (the gas does not feel k)
-            dtj = t - P[j, P_T]
-            n0, n1, n2, dist = contact_normal(TP[k, 0] - (P[j, 0] + P[j, 4] * dtj),
-                                              TP[k, 1] - (P[j, 1] + P[j, 5] * dtj),
-                                              TP[k, 2] - (P[j, 2] + P[j, 6] * dtj), L)
-            s = TP[k, P_R] + P[j, P_R]
-            if dist < s * (1.0 - 1e-6):
-                counters[C_STATUS] = OVERLAP
-                counters[C_STATUS_I] = k
-                counters[C_STATUS_J] = j
-                counters[C_STATUS_TRACER] = 1
-                break
-            gn = (TP[k, 4] - P[j, 4]) * n0 + (TP[k, 5] - P[j, 5]) * n1 \
-                + (TP[k, 6] - P[j, 6]) * n2
-            a0, elastic = tc_restitution(alpha_tg, t, t_c, tt_last[k], t_last[j])
-            if elastic:
-                counters[C_ELASTIC_TC] += 1
-            watch_collapse(k, t, tt_last, tfast, collapse_dt)
-            dp = normal_impulse(mass0, mass[j], a0, gn)
-            row = tracer_rows[k] < quota
-            if row:
-                tracer_rows[k] += 1
-                out_tracer[nout] = k
-                out_time[nout] = t
-                for a in range(3):
-                    out_pos[nout, a] = TP[k, a] + L * timg[k, a]
-                    out_vpre[nout, a] = TP[k, P_V + a]
-                out_tphys[nout] = g[G_TP0] + g[G_LAMBDA] * (t - g[G_TM0])
-            e0 = TP[k, 4] ** 2 + TP[k, 5] ** 2 + TP[k, 6] ** 2
-            sk = dp / mass0
-            TP[k, 4] -= sk * n0
-            TP[k, 5] -= sk * n1
-            TP[k, 6] -= sk * n2
-            e1 = TP[k, 4] ** 2 + TP[k, 5] ** 2 + TP[k, 6] ** 2
-            g[G_E_TEST] += 0.5 * mass0 * (e1 - e0)
-            g[G_VIRIAL_TR] += s * abs(dp)
-            if row:
-                for a in range(3):
-                    out_vpost[nout, a] = TP[k, P_V + a]
-                nout += 1
-            counters[C_COLL_TG] += 1
-            TIE[k, X_PARTNER] = j
-            TIE[k, X_PCOUNT] = count[j]
-            predict_tracer_full(k, t, TP, TIE, TTE, P, count, head, nxt, m, L, w)
-            cq_update(k, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
-            if tfast[k] > collapse_count:
-                counters[C_STATUS] = COLLAPSE
-                counters[C_STATUS_I] = k
-                counters[C_STATUS_J] = j
-                counters[C_STATUS_TRACER] = 1
-                break
-            continue
         # ------------------------------------------------------------ a gas event
         et = IE[i, E_TYPE]
         if et == CROSSING:
@@ -323,7 +342,7 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
             if predict_after_crossing(i, t, face, P, kind, count, IE, TE, head, nxt, m, L, w):
                 counters[C_FULL_SCANS] += 1
             cq_update(i, TE, QI, sh_id, sh_key, bhead, qs, g)
-            if n_test > 0:
+            if tracers is not None:
                 # the test particles that have just become i's neighbours
                 lo0, hi0, lo1, hi1, lo2, hi2 = slab_ahead(face)
                 counters[C_T_RETESTS] += retest_tracers(
@@ -435,7 +454,7 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
             cq_update(i, TE, QI, sh_id, sh_key, bhead, qs, g)
             predict_full(j, t, P, kind, count, IE, TE, head, nxt, m, L, w)
             cq_update(j, TE, QI, sh_id, sh_key, bhead, qs, g)
-            if n_test > 0:
+            if tracers is not None:
                 # both spheres turned: the test particles around them learn their new paths
                 for side in range(2):
                     p = i if side == 0 else j
@@ -454,25 +473,32 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                     break
                 # the rescale depends on the gas alone; the test particles follow it
                 shifted, lam, s0, s1, s2 = _rescale(t, P, mass, kind, TE, t_last, g, counters)
-                if n_test > 0:
+                if tracers is not None:
                     _integrate_tracers_to(t, g)
                     _rescale_tracers(t, lam, s0, s1, s2, TP, TTE, tt_last, mass0, g)
                 if shifted:
                     initialise_events(P, kind, count, IE, TE, head, nxt, m, L, w, t,
                                       QI, sh_id, sh_key, bhead, qs, g, counters)
-                    if n_test > 0:
+                    if tracers is not None:
                         initialise_tracer_events(TP, TIE, TTE, P, count, head, nxt, m, L, w,
                                                  t, TQI, tsh_id, tsh_key, tbhead, tqs, tqg,
                                                  counters)
                 else:
                     cq_build(t, TE, QI, sh_id, sh_key, bhead, qs, g, counters)
-                    if n_test > 0:
+                    if tracers is not None:
                         cq_build(t, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg, counters)
                 tlim = min(t_stop_md, g[G_TM0] + (t_stop_phys - g[G_TP0]) / g[G_LAMBDA])
         else:
             # nothing can happen to this particle (at rest and alone): out of the queue
             cq_remove(i, QI, sh_id, sh_key, bhead, qs)
     return nout
+
+
+#: The test-particle arrays of an ``EDMDState``, handed to :func:`run_events` as one
+#: named tuple (``tracers``), by name.
+TRACER_ARRAYS = ("TP", "timg", "TIE", "TTE", "thead", "tnxt", "tprv", "TQI", "tsh_id", "tsh_key",
+                 "tbhead", "tqs", "tqg", "tt_last", "tfast")
+TracerArrays = namedtuple("TracerArrays", TRACER_ARRAYS)
 
 
 def run_events_arguments(state, *, alpha_gg, alpha_tg, t_c, collapse_dt, collapse_count,
@@ -482,18 +508,19 @@ def run_events_arguments(state, *, alpha_gg, alpha_tg, t_c, collapse_dt, collaps
 
     ``out``: the :class:`analysis.CollisionEvents` buffer the rows go to (its
     ``tracer``, ``time``, ``position``, ``v_pre``, ``v_post``), ``out_tphys`` the
-    (rows,) physical times beside it; the rows are written from the first.  Call
-    as ``run_events(*run_events_arguments(...).values())``.
+    (rows,) physical times beside it; the rows are written from the first.  ``tracers``
+    is None without test particles.  Call as
+    ``run_events(*run_events_arguments(...).values())``.
     """
     st = state
+    tracers = (TracerArrays(**{name: getattr(st, name) for name in TRACER_ARRAYS})
+               if st.n_test else None)
     return dict(
         P=st.P, img=st.img, mass=st.mass, kind=st.kind, tracer_id=st.tracer_id,
         count=st.count, IE=st.IE, TE=st.TE, head=st.head, nxt=st.nxt, prv=st.prv,
         m=st.m, L=st.L, w=st.w, QI=st.QI, sh_id=st.sh_id, sh_key=st.sh_key,
         bhead=st.bhead, qs=st.qs, t_last=st.t_last, fast=st.fast,
-        TP=st.TP, timg=st.timg, TIE=st.TIE, TTE=st.TTE, thead=st.thead, tnxt=st.tnxt,
-        tprv=st.tprv, TQI=st.TQI, tsh_id=st.tsh_id, tsh_key=st.tsh_key, tbhead=st.tbhead,
-        tqs=st.tqs, tqg=st.tqg, tt_last=st.tt_last, tfast=st.tfast, mass0=st.mass0,
+        tracers=tracers, mass0=st.mass0,
         alpha_gg=float(alpha_gg), alpha_tg=float(alpha_tg), t_c=float(t_c),
         collapse_dt=float(collapse_dt), collapse_count=int(collapse_count),
         g=st.g, counters=st.counters,
