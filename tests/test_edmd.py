@@ -702,7 +702,7 @@ def test_queue_prefetch_walk_changes_nothing_but_its_cursor():
         order = []
         for step in range(3000):
             if walk:
-                _queue.cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs)
+                _queue.cq_prefetch_walk(IE, TE, QI, bhead, qs, P, IE, count, QI)
                 assert -1 <= qs[S.QS_PF] < n and qs[S.QS_PFB] > qs[S.QS_BCUR]
             i = top(*args)
             order.append(i)
@@ -1259,3 +1259,22 @@ def test_memory_estimate_is_the_replicas_allocations():
         if p.test_particles > p.gas_particles:
             assert estimate == pytest.approx(held, rel=0.02), kw
         assert held <= estimate and peak <= estimate < 1.25 * peak, (kw, held, peak, estimate)
+
+
+def test_point_parameters_size_a_test_particle_point():
+    # the box at 0.6 L_c (N_gas = n (0.6 L_c)^3, capped), K from Omega (Omega^K <= 1e-4), the
+    # budget shared by the replicas, test particles per gas sphere
+    from edmd import default_max_lag, point_parameters
+
+    lc = float(theory.critical_length(0.8)) / (math.sqrt(2) * math.pi * 0.01)
+    p = point_parameters(0.8, 0.8, 2.0, 0.5, density=0.01, tracer_collisions=10**6, replicas=4,
+                         tracers_per_gas=2.0, max_gas_particles=10**6)
+    assert p.gas_particles == int(0.01 * (0.6 * lc) ** 3) and p.tracers == round(2.0 * p.gas_particles)
+    assert p.tracer_model == "test" and p.tracer_collisions == 250_000
+    assert p.max_lag == default_max_lag(0.8, 0.8, 2.0, 0.5) and p.msd_max_collisions == 2 * p.max_lag
+    q = point_parameters(0.8, 0.8, 2.0, 0.5, density=0.01, tracer_collisions=10**5,
+                         max_gas_particles=3000, tracer_model="real", tracers=30)
+    assert (q.gas_particles, q.tracers, q.tracer_model) == (3000, 30, "real")
+    with pytest.raises(ValueError, match="shear-instability length"):
+        point_parameters(0.3, 0.3, density=0.2, tracer_collisions=10, min_gas_particles=10**6,
+                         max_gas_particles=10**6)

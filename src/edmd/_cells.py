@@ -33,6 +33,14 @@ def cell_index(x, w, m):
     return c
 
 
+@inline
+def neighbour_cell(cx, cy, cz, q, m):
+    """Linear index of neighbour q (0..26: the offsets -1..1 along x, then y, then z) of
+    cell (cx, cy, cz) on a periodic grid of m cells per side."""
+    return ((((cx + q // 9 - 1) % m) * m + (cy + (q // 3) % 3 - 1) % m) * m
+            + (cz + q % 3 - 1) % m)
+
+
 @kernel
 def build_cells(P, w, m, IE, head, nxt, prv):
     head[:] = -1
@@ -41,17 +49,10 @@ def build_cells(P, w, m, IE, head, nxt, prv):
         cx = cell_index(P[i, 0], w, m)
         cy = cell_index(P[i, 1], w, m)
         cz = cell_index(P[i, 2], w, m)
-        c = (cx * m + cy) * m + cz
         IE[i, E_CELL] = cx
         IE[i, E_CELL + 1] = cy
         IE[i, E_CELL + 2] = cz
-        IE[i, E_CELL + 3] = c
-        prv[i] = -1
-        h = head[c]
-        nxt[i] = h
-        if h >= 0:
-            prv[h] = i
-        head[c] = i
+        cell_insert(i, (cx * m + cy) * m + cz, IE, head, nxt, prv)
 
 
 @inline
@@ -75,7 +76,6 @@ def cell_insert(i, c, IE, head, nxt, prv):
     if h >= 0:
         prv[h] = i
     head[c] = i
-
 
 
 @inline

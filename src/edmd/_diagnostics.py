@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from ._cells import neighbour_cell
 from ._jit import allocating, kernel
 
 
@@ -51,23 +52,20 @@ def min_gap(t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L):
         cy = cell[i, 1]
         cz = cell[i, 2]
         xi = pos[i] + vel[i] * (t - tloc[i])
-        for dx in range(-1, 2):
-            for dy in range(-1, 2):
-                for dz in range(-1, 2):
-                    nc = (((cx + dx) % m) * m + (cy + dy) % m) * m + (cz + dz) % m
-                    j = head[nc]
-                    while j >= 0:
-                        if j > i and not (kind[i] == 1 and kind[j] == 1):
-                            xj = pos[j] + vel[j] * (t - tloc[j])
-                            d = xj - xi
-                            d -= L * np.rint(d / L)
-                            r = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
-                            gap = r / (rad[i] + rad[j]) - 1.0
-                            if gap < gmin:
-                                gmin = gap
-                                bi = i
-                                bj = j
-                        j = nxt[j]
+        for q in range(27):
+            j = head[neighbour_cell(cx, cy, cz, q, m)]
+            while j >= 0:
+                if j > i and not (kind[i] == 1 and kind[j] == 1):
+                    xj = pos[j] + vel[j] * (t - tloc[j])
+                    d = xj - xi
+                    d -= L * np.rint(d / L)
+                    r = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+                    gap = r / (rad[i] + rad[j]) - 1.0
+                    if gap < gmin:
+                        gmin = gap
+                        bi = i
+                        bj = j
+                j = nxt[j]
     return gmin, bi, bj
 
 
@@ -115,34 +113,31 @@ def tracer_overlaps(t, tpos, tvel, ttloc, trad, tcell, tt_last, pos, vel, tloc, 
         cx = tcell[k, 0]
         cy = tcell[k, 1]
         cz = tcell[k, 2]
-        for dx in range(-1, 2):
-            for dy in range(-1, 2):
-                for dz in range(-1, 2):
-                    nc = (((cx + dx) % m) * m + (cy + dy) % m) * m + (cz + dz) % m
-                    j = head[nc]
-                    while j >= 0:
-                        d = xk - (pos[j] + vel[j] * (t - tloc[j]))
-                        d -= L * np.rint(d / L)
-                        s = trad[k] + rad[j]
-                        r2 = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
-                        if r2 < s * s * (1.0 - tolerance):
-                            overlapping += 1
-                            u = tvel[k] - vel[j]
-                            b = d[0] * u[0] + d[1] * u[1] + d[2] * u[2]
-                            u2 = u[0] ** 2 + u[1] ** 2 + u[2] ** 2
-                            disc = b * b - u2 * (r2 - s * s)
-                            if u2 > 0.0:
-                                entry = t + (-b - math.sqrt(max(disc, 0.0))) / u2
-                                slack = tolerance * (1.0 + abs(t) + s / math.sqrt(u2))
-                            else:  # no relative motion: overlapping since before any change
-                                entry = -np.inf
-                                slack = 0.0
-                            if entry > max(tt_last[k], t_last[j]) + slack:
-                                unexplained += 1
-                                gap = math.sqrt(r2) / s - 1.0
-                                if gap < worst:
-                                    worst = gap
-                                    wk = k
-                                    wj = j
-                        j = nxt[j]
+        for q in range(27):
+            j = head[neighbour_cell(cx, cy, cz, q, m)]
+            while j >= 0:
+                d = xk - (pos[j] + vel[j] * (t - tloc[j]))
+                d -= L * np.rint(d / L)
+                s = trad[k] + rad[j]
+                r2 = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
+                if r2 < s * s * (1.0 - tolerance):
+                    overlapping += 1
+                    u = tvel[k] - vel[j]
+                    b = d[0] * u[0] + d[1] * u[1] + d[2] * u[2]
+                    u2 = u[0] ** 2 + u[1] ** 2 + u[2] ** 2
+                    disc = b * b - u2 * (r2 - s * s)
+                    if u2 > 0.0:
+                        entry = t + (-b - math.sqrt(max(disc, 0.0))) / u2
+                        slack = tolerance * (1.0 + abs(t) + s / math.sqrt(u2))
+                    else:  # no relative motion: overlapping since before any change
+                        entry = -np.inf
+                        slack = 0.0
+                    if entry > max(tt_last[k], t_last[j]) + slack:
+                        unexplained += 1
+                        gap = math.sqrt(r2) / s - 1.0
+                        if gap < worst:
+                            worst = gap
+                            wk = k
+                            wj = j
+                j = nxt[j]
     return overlapping, unexplained, worst, wk, wj

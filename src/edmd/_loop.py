@@ -156,6 +156,40 @@ def _integrate_tracers_to(t, g):
 
 
 @inline
+def _fail(counters, status, i, j, tracer):
+    """Record a failure: its status, the particle (a test particle if ``tracer``), its partner."""
+    counters[C_STATUS] = status
+    counters[C_STATUS_I] = i
+    counters[C_STATUS_J] = j
+    counters[C_STATUS_TRACER] = tracer
+
+
+@inline
+def _normal_speed(Ri, i, Rj, j, n0, n1, n2):
+    """(v_i - v_j).n of rows i of Ri and j of Rj."""
+    return (Ri[i, 4] - Rj[j, 4]) * n0 + (Ri[i, 5] - Rj[j, 5]) * n1 + (Ri[i, 6] - Rj[j, 6]) * n2
+
+
+@inline
+def _row_before(r, tid, t, R, img, p, L, g, out_tracer, out_time, out_pos, out_vpre, out_tphys):
+    """Row r of the output for tracer ``tid`` (row p of R, images img) colliding at t: its
+    unwrapped position, its velocity before, the physical time."""
+    out_tracer[r] = tid
+    out_time[r] = t
+    for a in range(3):
+        out_pos[r, a] = R[p, a] + L * img[p, a]
+        out_vpre[r, a] = R[p, P_V + a]
+    out_tphys[r] = g[G_TP0] + g[G_LAMBDA] * (t - g[G_TM0])
+
+
+@inline
+def _row_after(r, R, p, out_vpost):
+    """The velocity after the collision of row r (row p of R)."""
+    for a in range(3):
+        out_vpost[r, a] = R[p, P_V + a]
+
+
+@inline
 def _prefetch_next(P, IE, sh_id, qs):
     """Fetch the rows of the next few events' particles (the front of the bucket heap).
 
@@ -238,12 +272,13 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
             break
         if k < 0:
             _prefetch_next(P, IE, sh_id, qs)
-            cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs)
+            cq_prefetch_walk(IE, TE, QI, bhead, qs, P, IE, count, QI)
+        elif tracers is not None:
+            # the same hints for the test particles' queue; their partners are gas spheres
+            _prefetch_next(TP, TIE, tsh_id, tqs)
+            cq_prefetch_walk(TIE, TTE, TQI, tbhead, tqs, P, P, count, P)
         if not (t >= g[G_T]):
-            counters[C_STATUS] = NONFINITE
-            counters[C_STATUS_I] = i if k < 0 else k
-            counters[C_STATUS_J] = -1
-            counters[C_STATUS_TRACER] = 0 if k < 0 else 1
+            _fail(counters, NONFINITE, i if k < 0 else k, -1, 0 if k < 0 else 1)
             break
         if t > tlim:
             _integrate_to(tlim, g)
@@ -288,13 +323,9 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                                                   TP[k, 2] - (P[j, 2] + P[j, 6] * dtj), L)
                 s = TP[k, P_R] + P[j, P_R]
                 if dist < s * (1.0 - 1e-6):
-                    counters[C_STATUS] = OVERLAP
-                    counters[C_STATUS_I] = k
-                    counters[C_STATUS_J] = j
-                    counters[C_STATUS_TRACER] = 1
+                    _fail(counters, OVERLAP, k, j, 1)
                     break
-                gn = (TP[k, 4] - P[j, 4]) * n0 + (TP[k, 5] - P[j, 5]) * n1 \
-                    + (TP[k, 6] - P[j, 6]) * n2
+                gn = _normal_speed(TP, k, P, j, n0, n1, n2)
                 a0, elastic = tc_restitution(alpha_tg, t, t_c, tt_last[k], t_last[j])
                 if elastic:
                     counters[C_ELASTIC_TC] += 1
@@ -303,12 +334,8 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                 row = tracer_rows[k] < quota
                 if row:
                     tracer_rows[k] += 1
-                    out_tracer[nout] = k
-                    out_time[nout] = t
-                    for a in range(3):
-                        out_pos[nout, a] = TP[k, a] + L * timg[k, a]
-                        out_vpre[nout, a] = TP[k, P_V + a]
-                    out_tphys[nout] = g[G_TP0] + g[G_LAMBDA] * (t - g[G_TM0])
+                    _row_before(nout, k, t, TP, timg, k, L, g, out_tracer, out_time, out_pos,
+                                out_vpre, out_tphys)
                 e0 = TP[k, 4] ** 2 + TP[k, 5] ** 2 + TP[k, 6] ** 2
                 sk = dp / mass0
                 TP[k, 4] -= sk * n0
@@ -318,8 +345,7 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                 g[G_E_TEST] += 0.5 * mass0 * (e1 - e0)
                 g[G_VIRIAL_TR] += s * abs(dp)
                 if row:
-                    for a in range(3):
-                        out_vpost[nout, a] = TP[k, P_V + a]
+                    _row_after(nout, TP, k, out_vpost)
                     nout += 1
                 counters[C_COLL_TG] += 1
                 TIE[k, X_PARTNER] = j
@@ -327,10 +353,7 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                 predict_tracer_full(k, t, TP, TIE, TTE, P, count, head, nxt, m, L, w)
                 cq_update(k, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
                 if tfast[k] > collapse_count:
-                    counters[C_STATUS] = COLLAPSE
-                    counters[C_STATUS_I] = k
-                    counters[C_STATUS_J] = j
-                    counters[C_STATUS_TRACER] = 1
+                    _fail(counters, COLLAPSE, k, j, 1)
                     break
                 continue
         # ------------------------------------------------------------ a gas event
@@ -368,13 +391,9 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                                               P[i, 2] - P[j, 2], L)
             sij = P[i, P_R] + P[j, P_R]
             if dist < sij * (1.0 - 1e-6):
-                counters[C_STATUS] = OVERLAP
-                counters[C_STATUS_I] = i
-                counters[C_STATUS_J] = j
-                counters[C_STATUS_TRACER] = 0
+                _fail(counters, OVERLAP, i, j, 0)
                 break
-            gn = (P[i, 4] - P[j, 4]) * n0 + (P[i, 5] - P[j, 5]) * n1 \
-                + (P[i, 6] - P[j, 6]) * n2
+            gn = _normal_speed(P, i, P, j, n0, n1, n2)
             tracer_pair = kind[i] == 1 or kind[j] == 1
             a_ij, elastic = tc_restitution(alpha_tg if tracer_pair else alpha_gg, t, t_c,
                                            t_last[i], t_last[j])
@@ -397,12 +416,8 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                         wrote_i = True
                     else:
                         wrote_j = True
-                    out_tracer[nout] = tid
-                    out_time[nout] = t
-                    for a in range(3):
-                        out_pos[nout, a] = P[p, a] + L * img[p, a]
-                        out_vpre[nout, a] = P[p, P_V + a]
-                    out_tphys[nout] = g[G_TP0] + g[G_LAMBDA] * (t - g[G_TM0])
+                    _row_before(nout, tid, t, P, img, p, L, g, out_tracer, out_time, out_pos,
+                                out_vpre, out_tphys)
                     nout += 1
             ei = 0.5 * mi * (P[i, 4] ** 2 + P[i, 5] ** 2 + P[i, 6] ** 2)
             ej = 0.5 * mj * (P[j, 4] ** 2 + P[j, 5] ** 2 + P[j, 6] ** 2)
@@ -429,12 +444,10 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
             kr = nout
             if wrote_j:
                 kr -= 1
-                for a in range(3):
-                    out_vpost[kr, a] = P[j, P_V + a]
+                _row_after(kr, P, j, out_vpost)
             if wrote_i:
                 kr -= 1
-                for a in range(3):
-                    out_vpost[kr, a] = P[i, P_V + a]
+                _row_after(kr, P, i, out_vpost)
             if tracer_pair:
                 counters[C_COLL_TG] += 1
                 g[G_VIRIAL_TR] += sij * abs(dp)
@@ -443,10 +456,7 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
             count[i] += 1
             count[j] += 1
             if fast[i] > collapse_count or fast[j] > collapse_count:
-                counters[C_STATUS] = COLLAPSE
-                counters[C_STATUS_I] = i
-                counters[C_STATUS_J] = j
-                counters[C_STATUS_TRACER] = 0
+                _fail(counters, COLLAPSE, i, j, 0)
                 # keep a consistent state: re-predict before leaving
             counters[C_FULL_SCANS] += 2
             predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w)
@@ -466,10 +476,7 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
             if g[G_E_GAS] + g[G_E_TR] < g[G_RESCALE_AT] * g[G_E_REF]:
                 if not (g[G_E_GAS] + g[G_E_TR] > 1e-300 * g[G_E_REF]):
                     # nothing left to rescale: the gas has collapsed to rest
-                    counters[C_STATUS] = COLLAPSE
-                    counters[C_STATUS_I] = i
-                    counters[C_STATUS_J] = j
-                    counters[C_STATUS_TRACER] = 0
+                    _fail(counters, COLLAPSE, i, j, 0)
                     break
                 # the rescale depends on the gas alone; the test particles follow it
                 shifted, lam, s0, s1, s2 = _rescale(t, P, mass, kind, TE, t_last, g, counters)

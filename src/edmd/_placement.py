@@ -1,10 +1,57 @@
-"""Initial positions of the EDMD spheres (private)."""
+"""Initial positions of the EDMD spheres (private).
+
+Both placements test a candidate centre against the spheres already placed in the 27 cells
+around it, on a grid of cells at least as large as the largest contact distance and holding
+about one sphere each; the grid only selects which spheres a candidate is tested against
+(all those it could overlap), so the positions depend on the uniforms alone.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._jit import allocating
+from ._cells import neighbour_cell
+from ._jit import allocating, inline
+
+
+@inline
+def _cell_of(x, w, m):
+    return min(int(x / w), m - 1)
+
+
+@inline
+def _overlaps(x0, x1, x2, r, pos, rad, head, nxt, m, w, L):
+    """Does a sphere of radius r at x overlap one of the spheres in the grid?"""
+    c0 = _cell_of(x0, w, m)
+    c1 = _cell_of(x1, w, m)
+    c2 = _cell_of(x2, w, m)
+    for q in range(27):
+        j = head[neighbour_cell(c0, c1, c2, q, m)]
+        while j >= 0:
+            e0 = pos[j, 0] - x0
+            e1 = pos[j, 1] - x1
+            e2 = pos[j, 2] - x2
+            e0 -= L * np.rint(e0 / L)
+            e1 -= L * np.rint(e1 / L)
+            e2 -= L * np.rint(e2 / L)
+            s = r + rad[j]
+            if e0 * e0 + e1 * e1 + e2 * e2 < s * s:
+                return True
+            j = nxt[j]
+    return False
+
+
+@inline
+def _grid_side(L, n, contact):
+    """Cells per side: at least ``contact`` wide, about one sphere each."""
+    return max(1, min(int(L / contact), int(round(n ** (1.0 / 3.0)))))
+
+
+@inline
+def _add(i, x0, x1, x2, head, nxt, m, w):
+    c = (_cell_of(x0, w, m) * m + _cell_of(x1, w, m)) * m + _cell_of(x2, w, m)
+    nxt[i] = head[c]
+    head[c] = i
 
 
 @allocating
@@ -20,10 +67,7 @@ def random_sequential_insertion(L, radii, max_tries, u):
     for i in range(n):
         if radii[i] > rmax:
             rmax = radii[i]
-    # cells of at least the largest contact distance, about one sphere each: a dilute box
-    # would otherwise need (L / sigma)^3 cells; the grid decides nothing, only which placed
-    # spheres a candidate is tested against (all those it could overlap)
-    m = max(1, min(int(L / (2.0 * rmax)), int(round(n ** (1.0 / 3.0)))))
+    m = _grid_side(L, n, 2.0 * rmax)
     w = L / m
     head = np.full(m * m * m, -1, np.int64)
     nxt = np.full(n, -1, np.int64)
@@ -39,44 +83,16 @@ def random_sequential_insertion(L, radii, max_tries, u):
             x1 = u[k, 1] * L
             x2 = u[k, 2] * L
             k += 1
-            c0 = min(int(x0 / w), m - 1)
-            c1 = min(int(x1 / w), m - 1)
-            c2 = min(int(x2 / w), m - 1)
-            ok = True
-            for dx in range(-1, 2):
-                for dy in range(-1, 2):
-                    for dz in range(-1, 2):
-                        if not ok:
-                            break
-                        nx = (c0 + dx) % m
-                        ny = (c1 + dy) % m
-                        nz = (c2 + dz) % m
-                        j = head[(nx * m + ny) * m + nz]
-                        while j >= 0:
-                            e0 = pos[j, 0] - x0
-                            e1 = pos[j, 1] - x1
-                            e2 = pos[j, 2] - x2
-                            e0 -= L * np.rint(e0 / L)
-                            e1 -= L * np.rint(e1 / L)
-                            e2 -= L * np.rint(e2 / L)
-                            s = radii[i] + radii[j]
-                            if e0 * e0 + e1 * e1 + e2 * e2 < s * s:
-                                ok = False
-                                break
-                            j = nxt[j]
-            if ok:
+            if not _overlaps(x0, x1, x2, radii[i], pos, radii, head, nxt, m, w, L):
                 pos[i, 0] = x0
                 pos[i, 1] = x1
                 pos[i, 2] = x2
-                c = (c0 * m + c1) * m + c2
-                nxt[i] = head[c]
-                head[c] = i
+                _add(i, x0, x1, x2, head, nxt, m, w)
                 placed = True
                 break
         if not placed:
             return pos, -1
     return pos, k
-
 
 
 @allocating
@@ -89,38 +105,14 @@ def outside_spheres(L, pos, rad, radius, u):
     for i in range(n):
         if rad[i] > rmax:
             rmax = rad[i]
-    m = max(1, int(L / (rmax + radius)))
+    m = _grid_side(L, n, rmax + radius)
     w = L / m
-    head = -np.ones(m * m * m, np.int64)
-    nxt = -np.ones(n, np.int64)
+    head = np.full(m * m * m, -1, np.int64)
+    nxt = np.full(n, -1, np.int64)
     for i in range(n):
-        c0 = min(int(pos[i, 0] / w), m - 1)
-        c1 = min(int(pos[i, 1] / w), m - 1)
-        c2 = min(int(pos[i, 2] / w), m - 1)
-        c = (c0 * m + c1) * m + c2
-        nxt[i] = head[c]
-        head[c] = i
+        _add(i, pos[i, 0], pos[i, 1], pos[i, 2], head, nxt, m, w)
     ok = np.ones(u.shape[0], np.bool_)
     for k in range(u.shape[0]):
-        x0 = u[k, 0] * L
-        x1 = u[k, 1] * L
-        x2 = u[k, 2] * L
-        c0 = min(int(x0 / w), m - 1)
-        c1 = min(int(x1 / w), m - 1)
-        c2 = min(int(x2 / w), m - 1)
-        for dx in range(-1, 2):
-            for dy in range(-1, 2):
-                for dz in range(-1, 2):
-                    j = head[(((c0 + dx) % m) * m + (c1 + dy) % m) * m + (c2 + dz) % m]
-                    while j >= 0 and ok[k]:
-                        e0 = pos[j, 0] - x0
-                        e1 = pos[j, 1] - x1
-                        e2 = pos[j, 2] - x2
-                        e0 -= L * np.rint(e0 / L)
-                        e1 -= L * np.rint(e1 / L)
-                        e2 -= L * np.rint(e2 / L)
-                        s = rad[j] + radius
-                        if e0 * e0 + e1 * e1 + e2 * e2 < s * s:
-                            ok[k] = False
-                        j = nxt[j]
+        ok[k] = not _overlaps(u[k, 0] * L, u[k, 1] * L, u[k, 2] * L, radius, pos, rad, head,
+                              nxt, m, w, L)
     return ok

@@ -79,6 +79,27 @@ from ._layout import (B_PARTNER, B_PCOUNT, COLLISION, CROSSING, E_CELL, E_PARTNE
 from ._queue import cq_build, cq_update
 
 @inline
+def _image(c, m, L):
+    """A neighbour cell's coordinate c (at most one cell beyond the grid) wrapped into it,
+    and the shift that brings the positions there next to the scanning particle."""
+    if c < 0:
+        return c + m, -L
+    if c >= m:
+        return c - m, L
+    return c, 0.0
+
+
+@inline
+def _moved(R, i, t):
+    """(x0, x1, x2, v0, v1, v2): row i of R (a P-like array) at time t, from its own time."""
+    dt = t - R[i, P_T]
+    v0 = R[i, 4]
+    v1 = R[i, 5]
+    v2 = R[i, 6]
+    return R[i, 0] + v0 * dt, R[i, 1] + v1 * dt, R[i, 2] + v2 * dt, v0, v1, v2
+
+
+@inline
 def scan_block(i, t, P, kind, IE, head, nxt, m, L, lo0, hi0, lo1, hi1, lo2, hi2, tmin, pmin):
     """Earliest collision of ``i`` after ``t`` with particles in a block of neighbour cells.
 
@@ -89,53 +110,23 @@ def scan_block(i, t, P, kind, IE, head, nxt, m, L, lo0, hi0, lo1, hi1, lo2, hi2,
     cx = IE[i, E_CELL]
     cy = IE[i, E_CELL + 1]
     cz = IE[i, E_CELL + 2]
-    dti = t - P[i, P_T]
-    vi0 = P[i, 4]
-    vi1 = P[i, 5]
-    vi2 = P[i, 6]
-    xi0 = P[i, 0] + vi0 * dti
-    xi1 = P[i, 1] + vi1 * dti
-    xi2 = P[i, 2] + vi2 * dti
+    xi0, xi1, xi2, vi0, vi1, vi2 = _moved(P, i, t)
     ri = P[i, P_R]
     ki = kind[i]
     for dx in range(lo0, hi0 + 1):
-        nx = cx + dx
-        sx = 0.0
-        if nx < 0:
-            nx += m
-            sx = -L
-        elif nx >= m:
-            nx -= m
-            sx = L
+        nx, sx = _image(cx + dx, m, L)
         for dy in range(lo1, hi1 + 1):
-            ny = cy + dy
-            sy = 0.0
-            if ny < 0:
-                ny += m
-                sy = -L
-            elif ny >= m:
-                ny -= m
-                sy = L
+            ny, sy = _image(cy + dy, m, L)
             base = (nx * m + ny) * m
             for dz in range(lo2, hi2 + 1):
-                nz = cz + dz
-                sz = 0.0
-                if nz < 0:
-                    nz += m
-                    sz = -L
-                elif nz >= m:
-                    nz -= m
-                    sz = L
+                nz, sz = _image(cz + dz, m, L)
                 j = head[base + nz]
                 while j >= 0:
                     if j != i and not (ki == 1 and kind[j] == 1):
-                        dtj = t - P[j, P_T]
-                        vj0 = P[j, 4]
-                        vj1 = P[j, 5]
-                        vj2 = P[j, 6]
-                        d0 = P[j, 0] + vj0 * dtj + sx - xi0
-                        d1 = P[j, 1] + vj1 * dtj + sy - xi1
-                        d2 = P[j, 2] + vj2 * dtj + sz - xi2
+                        xj0, xj1, xj2, vj0, vj1, vj2 = _moved(P, j, t)
+                        d0 = xj0 + sx - xi0
+                        d1 = xj1 + sy - xi1
+                        d2 = xj2 + sz - xi2
                         u0 = vj0 - vi0
                         u1 = vj1 - vi1
                         u2 = vj2 - vi2
@@ -195,8 +186,8 @@ def _set_event(i, t, tcoll, partner, tcross, face, TE, IE, count):
 
 
 @inline
-def predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w):
-    tcoll, p = scan_block(i, t, P, kind, IE, head, nxt, m, L, -1, 1, -1, 1, -1, 1, np.inf, -1)
+def _store_best(i, t, tcoll, p, TE, IE, count):
+    """The earliest collision a scan found (partner p, time t + tcoll) as i's stored best."""
     if p >= 0:
         TE[i, T_BEST] = t + tcoll
         IE[i, B_PARTNER] = p
@@ -205,8 +196,27 @@ def predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w):
         TE[i, T_BEST] = np.inf
         IE[i, B_PARTNER] = -1
         IE[i, B_PCOUNT] = 0
-    tcross, face = exit_time(i, t, P, IE, w)
+
+
+@inline
+def _stored_time(i, t, TE):
+    """Time from t to i's stored best (0 if past: a scan then keeps nothing later)."""
+    tstored = TE[i, T_BEST] - t
+    return 0.0 if tstored < 0.0 else tstored
+
+
+@inline
+def _next_event(i, t, tcoll, p, R, IE, TE, count, w):
+    """i's event: the collision with p at t + tcoll or, if earlier, the exit from its cell."""
+    tcross, face = exit_time(i, t, R, IE, w)
     _set_event(i, t, tcoll, p, tcross, face, TE, IE, count)
+
+
+@inline
+def predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w):
+    tcoll, p = scan_block(i, t, P, kind, IE, head, nxt, m, L, -1, 1, -1, 1, -1, 1, np.inf, -1)
+    _store_best(i, t, tcoll, p, TE, IE, count)
+    _next_event(i, t, tcoll, p, P, IE, TE, count, w)
 
 
 @inline
@@ -219,17 +229,11 @@ def predict_after_crossing(i, t, face, P, kind, count, IE, TE, head, nxt, m, L, 
         predict_full(i, t, P, kind, count, IE, TE, head, nxt, m, L, w)
         return True
     lo0, hi0, lo1, hi1, lo2, hi2 = slab_ahead(face)
-    tstored = TE[i, T_BEST] - t
-    if tstored < 0.0:
-        tstored = 0.0
     tcoll, q = scan_block(i, t, P, kind, IE, head, nxt, m, L, lo0, hi0, lo1, hi1, lo2, hi2,
-                     tstored, p)
+                          _stored_time(i, t, TE), p)
     if q != p:
-        TE[i, T_BEST] = t + tcoll
-        IE[i, B_PARTNER] = q
-        IE[i, B_PCOUNT] = count[q]
-    tcross, fc = exit_time(i, t, P, IE, w)
-    _set_event(i, t, tcoll, q, tcross, fc, TE, IE, count)
+        _store_best(i, t, tcoll, q, TE, IE, count)
+    _next_event(i, t, tcoll, q, P, IE, TE, count, w)
     return False
 
 
@@ -271,53 +275,22 @@ def scan_gas_block(k, t, TP, TIE, P, count, head, nxt, m, L, lo0, hi0, lo1, hi1,
     cz = TIE[k, E_CELL + 2]
     xp = TIE[k, X_PARTNER]
     xc = TIE[k, X_PCOUNT]
-    dtk = t - TP[k, P_T]
-    vk0 = TP[k, 4]
-    vk1 = TP[k, 5]
-    vk2 = TP[k, 6]
-    xk0 = TP[k, 0] + vk0 * dtk
-    xk1 = TP[k, 1] + vk1 * dtk
-    xk2 = TP[k, 2] + vk2 * dtk
+    xk0, xk1, xk2, vk0, vk1, vk2 = _moved(TP, k, t)
     rk = TP[k, P_R]
     for dx in range(lo0, hi0 + 1):
-        nx = cx + dx
-        sx = 0.0
-        if nx < 0:
-            nx += m
-            sx = -L
-        elif nx >= m:
-            nx -= m
-            sx = L
+        nx, sx = _image(cx + dx, m, L)
         for dy in range(lo1, hi1 + 1):
-            ny = cy + dy
-            sy = 0.0
-            if ny < 0:
-                ny += m
-                sy = -L
-            elif ny >= m:
-                ny -= m
-                sy = L
+            ny, sy = _image(cy + dy, m, L)
             base = (nx * m + ny) * m
             for dz in range(lo2, hi2 + 1):
-                nz = cz + dz
-                sz = 0.0
-                if nz < 0:
-                    nz += m
-                    sz = -L
-                elif nz >= m:
-                    nz -= m
-                    sz = L
+                nz, sz = _image(cz + dz, m, L)
                 j = head[base + nz]
                 while j >= 0:
                     if not (j == xp and count[j] == xc):
-                        dtj = t - P[j, P_T]
-                        vj0 = P[j, 4]
-                        vj1 = P[j, 5]
-                        vj2 = P[j, 6]
-                        tau = tracer_pair_time(
-                            P[j, 0] + vj0 * dtj + sx - xk0, P[j, 1] + vj1 * dtj + sy - xk1,
-                            P[j, 2] + vj2 * dtj + sz - xk2, vj0 - vk0, vj1 - vk1, vj2 - vk2,
-                            rk + P[j, P_R])
+                        xj0, xj1, xj2, vj0, vj1, vj2 = _moved(P, j, t)
+                        tau = tracer_pair_time(xj0 + sx - xk0, xj1 + sy - xk1, xj2 + sz - xk2,
+                                               vj0 - vk0, vj1 - vk1, vj2 - vk2,
+                                               rk + P[j, P_R])
                         better = tau < tmin
                         tmin = tau if better else tmin
                         pmin = j if better else pmin
@@ -330,16 +303,8 @@ def predict_tracer_full(k, t, TP, TIE, TTE, P, count, head, nxt, m, L, w):
     """Test particle ``k``'s event from a scan of the gas in its 27 cells."""
     tcoll, p = scan_gas_block(k, t, TP, TIE, P, count, head, nxt, m, L, -1, 1, -1, 1, -1, 1,
                               np.inf, -1)
-    if p >= 0:
-        TTE[k, T_BEST] = t + tcoll
-        TIE[k, B_PARTNER] = p
-        TIE[k, B_PCOUNT] = count[p]
-    else:
-        TTE[k, T_BEST] = np.inf
-        TIE[k, B_PARTNER] = -1
-        TIE[k, B_PCOUNT] = 0
-    tcross, face = exit_time(k, t, TP, TIE, w)
-    _set_event(k, t, tcoll, p, tcross, face, TTE, TIE, count)
+    _store_best(k, t, tcoll, p, TTE, TIE, count)
+    _next_event(k, t, tcoll, p, TP, TIE, TTE, count, w)
 
 
 @inline
@@ -351,17 +316,11 @@ def predict_tracer_after_crossing(k, t, face, TP, TIE, TTE, P, count, head, nxt,
         predict_tracer_full(k, t, TP, TIE, TTE, P, count, head, nxt, m, L, w)
         return True
     lo0, hi0, lo1, hi1, lo2, hi2 = slab_ahead(face)
-    tstored = TTE[k, T_BEST] - t
-    if tstored < 0.0:
-        tstored = 0.0
     tcoll, q = scan_gas_block(k, t, TP, TIE, P, count, head, nxt, m, L, lo0, hi0, lo1, hi1,
-                              lo2, hi2, tstored, p)
+                              lo2, hi2, _stored_time(k, t, TTE), p)
     if q != p:
-        TTE[k, T_BEST] = t + tcoll
-        TIE[k, B_PARTNER] = q
-        TIE[k, B_PCOUNT] = count[q]
-    tcross, fc = exit_time(k, t, TP, TIE, w)
-    _set_event(k, t, tcoll, q, tcross, fc, TTE, TIE, count)
+        _store_best(k, t, tcoll, q, TTE, TIE, count)
+    _next_event(k, t, tcoll, q, TP, TIE, TTE, count, w)
     return False
 
 
@@ -375,54 +334,22 @@ def retest_tracers(j, t, P, IE, count, lo0, hi0, lo1, hi1, lo2, hi2, TP, TIE, TT
     cy = IE[j, E_CELL + 1]
     cz = IE[j, E_CELL + 2]
     cj = count[j]
-    dtj = t - P[j, P_T]
-    vj0 = P[j, 4]
-    vj1 = P[j, 5]
-    vj2 = P[j, 6]
-    xj0 = P[j, 0] + vj0 * dtj
-    xj1 = P[j, 1] + vj1 * dtj
-    xj2 = P[j, 2] + vj2 * dtj
+    xj0, xj1, xj2, vj0, vj1, vj2 = _moved(P, j, t)
     rj = P[j, P_R]
     tested = 0
     for dx in range(lo0, hi0 + 1):
-        nx = cx + dx
-        sx = 0.0
-        if nx < 0:
-            nx += m
-            sx = -L
-        elif nx >= m:
-            nx -= m
-            sx = L
+        nx, sx = _image(cx + dx, m, L)
         for dy in range(lo1, hi1 + 1):
-            ny = cy + dy
-            sy = 0.0
-            if ny < 0:
-                ny += m
-                sy = -L
-            elif ny >= m:
-                ny -= m
-                sy = L
+            ny, sy = _image(cy + dy, m, L)
             base = (nx * m + ny) * m
             for dz in range(lo2, hi2 + 1):
-                nz = cz + dz
-                sz = 0.0
-                if nz < 0:
-                    nz += m
-                    sz = -L
-                elif nz >= m:
-                    nz -= m
-                    sz = L
+                nz, sz = _image(cz + dz, m, L)
                 k = thead[base + nz]
                 while k >= 0:
                     tested += 1
-                    dtk = t - TP[k, P_T]
-                    vk0 = TP[k, 4]
-                    vk1 = TP[k, 5]
-                    vk2 = TP[k, 6]
-                    tau = tracer_pair_time(
-                        TP[k, 0] + vk0 * dtk + sx - xj0, TP[k, 1] + vk1 * dtk + sy - xj1,
-                        TP[k, 2] + vk2 * dtk + sz - xj2, vk0 - vj0, vk1 - vj1, vk2 - vj2,
-                        rj + TP[k, P_R])
+                    xk0, xk1, xk2, vk0, vk1, vk2 = _moved(TP, k, t)
+                    tau = tracer_pair_time(xk0 + sx - xj0, xk1 + sy - xj1, xk2 + sz - xj2,
+                                           vk0 - vj0, vk1 - vj1, vk2 - vj2, rj + TP[k, P_R])
                     # k's event row only for a hit (a few per cent of the candidates)
                     if tau < np.inf and not (TIE[k, X_PARTNER] == j and TIE[k, X_PCOUNT] == cj):
                         tc = t + tau

@@ -58,22 +58,25 @@ def cq_ring_slots(n):
 
 
 @inline
+def _heap_set(heap, hkey, pos, col, k, i, key):
+    """Particle i with key at place k."""
+    heap[k] = i
+    hkey[k] = key
+    pos[i, col] = k
+
+
+@inline
 def heap_sift_up(heap, hkey, pos, col, k):
     i = heap[k]
     key = hkey[k]
     while k > 0:
         parent = (k - 1) >> 2
         if key < hkey[parent]:
-            p = heap[parent]
-            heap[k] = p
-            hkey[k] = hkey[parent]
-            pos[p, col] = k
+            _heap_set(heap, hkey, pos, col, k, heap[parent], hkey[parent])
             k = parent
         else:
             break
-    heap[k] = i
-    hkey[k] = key
-    pos[i, col] = k
+    _heap_set(heap, hkey, pos, col, k, i, key)
 
 
 @inline
@@ -93,16 +96,11 @@ def heap_sift_down(heap, hkey, pos, col, k, n):
                 bk = kq
                 best = q
         if bk < key:
-            h = heap[best]
-            heap[k] = h
-            hkey[k] = bk
-            pos[h, col] = k
+            _heap_set(heap, hkey, pos, col, k, heap[best], bk)
             k = best
         else:
             break
-    heap[k] = i
-    hkey[k] = key
-    pos[i, col] = k
+    _heap_set(heap, hkey, pos, col, k, i, key)
 
 
 @inline
@@ -278,7 +276,7 @@ def cq_top(TE, QI, sh_id, sh_key, bhead, qs, g):
 
 
 @inline
-def cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs):
+def cq_prefetch_walk(IE, TE, QI, bhead, qs, Pp, IEp, count, QIp):
     """One step of a walk along the list of bucket Bcur + 1, prefetching its queue links and times.
 
     When that bucket becomes current, ``cq_top`` moves its events into the bucket
@@ -286,7 +284,9 @@ def cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs):
     cache miss per event.  Walking the list one step per event beforehand (the
     row of the cursor was prefetched one event earlier) takes the misses off the
     critical path.  A hint only: a cursor whose particle has been moved to
-    another list just walks that one.
+    another list just walks that one.  ``IE``, ``TE``, ``QI``, ``bhead``, ``qs``: the
+    queue's particles; ``Pp``, ``IEp``, ``count``, ``QIp``: the rows of their collision
+    partners that a collision reads (the gas's own for the gas queue).
     """
     c = qs[QS_PF]
     bc = qs[QS_BCUR]
@@ -297,10 +297,10 @@ def cq_prefetch_walk(P, IE, count, TE, QI, bhead, qs):
         if IE[c, E_TYPE] == COLLISION:
             # its rows came one step ago: fetch what the collision will need of the partner
             pj = IE[c, E_PARTNER]
-            prefetch(P, pj, 0)
-            prefetch(IE, pj, 0)
+            prefetch(Pp, pj, 0)
+            prefetch(IEp, pj, 0)
             prefetch(count, pj, 0)
-            prefetch(QI, pj, 0)
+            prefetch(QIp, pj, 0)
         c = QI[c, Q_NEXT]
     if c >= 0:
         prefetch(QI, c, 0)

@@ -19,7 +19,7 @@ from analysis.ensemble import run_summary
 from .parameters import EDMDParameters
 from .simulation import UNITS, expected_collisions, simulate
 
-__all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag",
+__all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag", "point_parameters",
            "particles_for_box_fraction", "STABLE_BOX_FRACTION"]
 
 # Box edge as a fraction of L_c chosen by default for EDMD cross-checks: well
@@ -59,6 +59,36 @@ def particles_for_box_fraction(alpha, density, box_fraction, max_particles, min_
             f"EDMD box L = {box:.1f} sigma would exceed the shear-instability length "
             f"L_c = {lc:.1f} sigma at alpha = {alpha}, density = {density}")
     return n, box, box / ell, box / lc
+
+
+def point_parameters(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, density,
+                     tracer_collisions, replicas=1, box_fraction=STABLE_BOX_FRACTION,
+                     max_gas_particles=4000, min_gas_particles=500, tracers_per_gas=None,
+                     **fields) -> EDMDParameters:
+    """The EDMDParameters of one point and budget, as DSMC's ``dsmc.point.point_parameters``.
+
+    ``tracer_collisions`` counts over ``replicas`` (each gets the ceiling of its share).
+    Without ``gas_particles`` the box is ``box_fraction`` of L_c
+    (:func:`particles_for_box_fraction`, N_gas capped to [``min_gas_particles``,
+    ``max_gas_particles``]; ValueError if even the floor would reach L_c).
+    ``tracers_per_gas``: N_t = round(tracers_per_gas N_gas) test particles (instead of
+    ``tracers``).  ``fields``: other EDMDParameters fields (``tracer_model``, ``tracers``,
+    ...); max_lag defaults to :func:`default_max_lag`, msd_max_collisions to 2 K.
+    """
+    fields = {k: v for k, v in fields.items() if v is not None}
+    if "gas_particles" not in fields:
+        fields["gas_particles"], *_ = particles_for_box_fraction(
+            alpha, density, box_fraction, max_gas_particles, min_gas_particles)
+    if tracers_per_gas is not None:
+        if "tracers" in fields:
+            raise ValueError("give tracers or tracers_per_gas, not both")
+        fields["tracers"] = int(round(tracers_per_gas * fields["gas_particles"]))
+    if "max_lag" not in fields:
+        EDMDParameters(alpha, alpha0, mass_ratio, size_ratio)  # the message names the point
+        fields["max_lag"] = default_max_lag(alpha, alpha0, mass_ratio, size_ratio)
+    fields.setdefault("msd_max_collisions", 2 * fields["max_lag"])
+    return EDMDParameters(alpha, alpha0, mass_ratio, size_ratio, density=density,
+                          tracer_collisions=-(-int(tracer_collisions) // int(replicas)), **fields)
 
 
 class EDMDTask:

@@ -1,8 +1,8 @@
 """toolchain: the fence around the private Numba and llvmlite features the kernels use.
 
-``dsmc`` and ``analysis`` compile their kernels through this package and import none
-of Numba's or llvmlite's internals themselves (``edmd`` takes its prefetch hints from
-here); it imports nothing of theirs.  It has two implementations of one interface:
+Both simulators, ``dsmc`` and ``edmd``, and ``analysis`` compile their kernels through
+this package and import none of Numba's or llvmlite's internals themselves; it imports
+nothing of theirs.  It has two implementations of one interface:
 
 ``fast`` (:mod:`toolchain._fast`)
     kernels compiled without the reference-counting runtime (the private option
