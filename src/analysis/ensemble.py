@@ -148,10 +148,12 @@ def run_summary(method: str, params, ensemble_dict: dict, *, seed: int,
     estimates of ``ensemble_dict`` (:meth:`ReplicaEnsemble.to_dict`), in its order.
 
     ``params`` is the simulator's parameter dataclass (``alpha``, ``alpha0``, ``mass_ratio``,
-    ``size_ratio``, ``to_dict()``).  Keys named in ``leave_out`` (and their ``_se``) are
+    ``size_ratio``, ``to_dict()``, and ``dimension`` if the simulator has disks: 3, hard
+    spheres, otherwise).  Keys named in ``leave_out`` (and their ``_se``) are
     per-replica scalars that are not averaged; the simulator reports them its own way.
     """
-    out = {"method": method, "alpha": params.alpha, "alpha0": params.alpha0,
+    out = {"method": method, "dimension": int(getattr(params, "dimension", 3)),
+           "alpha": params.alpha, "alpha0": params.alpha0,
            "mass_ratio": params.mass_ratio, "size_ratio": params.size_ratio,
            "seed": int(seed), "replicas": ensemble_dict["replicas"],
            "tracer_collisions": ensemble_dict["tracer_collisions"],

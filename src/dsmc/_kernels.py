@@ -12,17 +12,22 @@ constants ``params`` (float64, ``P_*``) and the columns of the particle rows
 build the argument lists of the kernels from a state, by parameter name.
 
 Why the scheme is exact (no time step, no majorant violation): the gas is a
-Kac / Markov-jump process.  Candidate ordered gas pairs (i, j) arrive as a
-Poisson stream of total rate ``N n pi sigma^2 vmax``; a candidate survives the
+Kac / Markov-jump process.  In d dimensions a pair with relative velocity g collides at
+rate n sigma^(d-1) |g| B1, B1 = the integral of (s.g_hat) Theta(s.g_hat) over the unit
+sphere (pi) or circle (2).  Candidate ordered gas pairs (i, j) arrive as a
+Poisson stream of total rate ``N n B1 sigma^(d-1) vmax``; a candidate survives the
 first test with probability |v_i|/vmax and the second with |g|/(|v_i|+|v_j|),
-so each unordered pair collides at rate ``n pi sigma^2 |g| / (N-1)`` exactly
+so each unordered pair collides at rate ``n B1 sigma^(d-1) |g| / (N-1)`` exactly
 (the two orderings add |v_i| + |v_j|, which the second test divides out).
 ``vmax`` is a rigorous bound: raised whenever a post-collision speed exceeds
 it, recomputed tightly at every rescale.  Tracer candidates (k, j), k among
 the active (not yet frozen) tracers, arrive in the same merged stream at rate
-``N_active n pi sigma_bar^2 (Vmax + vmax)`` with
+``N_active n B1 sigma_bar^(d-1) (Vmax + vmax)`` with
 tests (|V_k|+|v_j|)/(Vmax+vmax) and |g|/(|V_k|+|v_j|).  The two-stage test
 costs two speed loads per rejected candidate instead of two velocity loads.
+The dimension enters only through these rate constants (``P_GAS_RATE``,
+``P_TRACER_RATE``) and the contact direction (:func:`_normal_part`); disks are
+3-vectors with z = 0, which every rule keeps exactly 0.
 """
 
 from __future__ import annotations
@@ -61,12 +66,13 @@ I_QUOTA = 11      # collisions per tracer after which it is frozen (0: no quota)
 N_I = 12
 
 # ---- physical constants ``params`` (float64) ----------------------------------
-P_GAS_RATE = 0      # n pi sigma^2: gas candidate rate per particle and unit speed bound
-P_TRACER_RATE = 1   # n pi sigma_bar^2: tracer candidate rate (0: tracers never collide)
+P_GAS_RATE = 0      # n B1 sigma^(d-1): gas candidate rate per particle and unit speed bound
+P_TRACER_RATE = 1   # n B1 sigma_bar^(d-1): tracer candidate rate (0: tracers never collide)
 P_HALF_1PA = 2      # (1 + alpha)/2, gas-gas
 P_MU_1PA0 = 3       # mu (1 + alpha0), mu = m/(m + m0), tracer-gas
 P_RESCALE_EVERY = 4  # gas collisions between two velocity rescalings (an integer)
-N_P = 5
+P_DIMENSION = 5     # 3 (hard spheres) or 2 (hard disks: every z component is 0)
+N_P = 6
 
 # ---- particle rows: one row per particle, so a candidate touches one cache line of each
 GAS_VELOCITY = slice(0, 3)     # v (current units)
@@ -153,41 +159,62 @@ def _unit_vector(st):
 
 
 @jit()
-def maxwellian(rng, n, variance):
-    """n x 3 Gaussian velocities of the given per-component variance (Box-Muller)."""
+def maxwellian(rng, n, variance, dimension=3):
+    """n x 3 velocities, Gaussian of the given per-component variance (Box-Muller) in the
+    first ``dimension`` components, 0 in the others (disks: z = 0)."""
     st = rng[0]
-    out = np.empty((n, 3))
+    out = np.zeros((n, 3))
     sd = math.sqrt(variance)
-    flat = out.reshape(-1)
-    for i in range(0, 3 * n, 2):
+    m = dimension * n
+    for i in range(0, m, 2):
         u1, st = _uniform_pos(st)
         u2, st = _uniform(st)
         r = sd * math.sqrt(-2.0 * math.log(u1))
-        flat[i] = r * math.cos(2.0 * math.pi * u2)
-        if i + 1 < 3 * n:
-            flat[i + 1] = r * math.sin(2.0 * math.pi * u2)
+        out[i // dimension, i % dimension] = r * math.cos(2.0 * math.pi * u2)
+        if i + 1 < m:
+            out[(i + 1) // dimension, (i + 1) % dimension] = r * math.sin(2.0 * math.pi * u2)
     rng[0] = st
     return out
 
 
 # ---- the collision rules (App. B) --------------------------------------------
-# For hard spheres, drawing sigma with weight (sigma.g) Theta(sigma.g) is the
-# same as drawing the reflected relative velocity direction e isotropically:
-# sigma = (g_hat - e)/|g_hat - e| has exactly that weight, and then
-# (g.sigma) sigma = (g - |g| e)/2.  We use the right-hand side: no basis
-# construction, no trigonometry, and the App. B rule is applied literally.
+# Both rules need a = 2 (g.sigma) sigma, with the contact direction sigma drawn with the
+# weight (sigma.g) Theta(sigma.g) of the hard-particle collision rate.
+# Spheres: that is the same as drawing the reflected relative velocity direction e
+# isotropically: sigma = (g_hat - e)/|g_hat - e| has exactly that weight, and then
+# a = g - |g| e.  No basis construction, no trigonometry.
+# Disks: on the circle the weight is cos(phi) on |phi| < pi/2 (phi the angle from g_hat to
+# sigma), so s = sin(phi) is uniform on (-1, 1) (the impact parameter is uniform); with
+# c = cos(phi) = sqrt(1 - s^2) and g_perp = (-g_y, g_x), a = 2 (c^2 g + c s g_perp).  (An
+# isotropic e would be wrong there: hard disks do not scatter isotropically.)  One uniform
+# and one square root, no rejection.  The App. B rule is then applied literally.
+
+@numba.njit(inline="always")
+def _normal_part(gx, gy, gz, gn, disks, st):
+    """(a_x, a_y, a_z, rng state): a = 2 (g.sigma) sigma, sigma drawn with the collision weight
+    on the sphere, or on the circle if ``disks`` (then a_z = 0)."""
+    if disks:
+        u, st = _uniform(st)
+        s = 2.0 * u - 1.0
+        q = 1.0 - s * s
+        p = s * math.sqrt(q)
+        return 2.0 * (q * gx - p * gy), 2.0 * (q * gy + p * gx), 0.0, st
+    ex, ey, ez, st = _unit_vector(st)
+    return gx - gn * ex, gy - gn * ey, gz - gn * ez, st
+
 
 @_kernel
-def _gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st):
-    """v_i -> v_i - (1+alpha)/2 (g.s)s, v_j -> v_j + (1+alpha)/2 (g.s)s.
+def _gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st, disks=False):
+    """v_i -> v_i - (1+alpha)/2 (g.s)s, v_j -> v_j + (1+alpha)/2 (g.s)s (s on the circle if
+    ``disks``).
 
     Returns (change of sum |v|^2, larger new speed, rng state).
     """
-    ex, ey, ez, st = _unit_vector(st)
-    c = 0.5 * half_1pa  # (1+alpha)/2 times the 1/2 of (g.s)s = (g - |g|e)/2
-    dx = c * (gx - gn * ex)
-    dy = c * (gy - gn * ey)
-    dz = c * (gz - gn * ez)
+    ax, ay, az, st = _normal_part(gx, gy, gz, gn, disks, st)
+    c = 0.5 * half_1pa  # (1+alpha)/2 times the 1/2 of a = 2 (g.s)s
+    dx = c * ax
+    dy = c * ay
+    dz = c * az
     old = gs[i] * gs[i] + gs[j] * gs[j]
     gv[i, 0] -= dx
     gv[i, 1] -= dy
@@ -254,8 +281,10 @@ def _tracer_candidate(gv, gs, tu, ts, tact, n_gas, n_act, lam, bound, st):
 
 @_kernel
 def _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w, time, mu_1pa0, st,
-                    emit, n_ev, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost, vfactor):
-    """Move tracer k to the contact point (exact time), apply Eq. (a1), record the event.
+                    emit, n_ev, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost, vfactor,
+                    disks=False):
+    """Move tracer k to the contact point (exact time), apply Eq. (a1) (s on the circle if
+    ``disks``), record the event.
 
     Returns (new stored speed, rng state).
     """
@@ -264,14 +293,14 @@ def _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w, time, mu_1pa0, 
     tpos[k, 1] += tu[k, 1] * dw
     tpos[k, 2] += tu[k, 2] * dw
     tw[k] = w
-    ex, ey, ez, st = _unit_vector(st)
+    ax, ay, az, st = _normal_part(gx, gy, gz, gn, disks, st)
     c = 0.5 * mu_1pa0
     vx = lam * tu[k, 0]
     vy = lam * tu[k, 1]
     vz = lam * tu[k, 2]
-    nx = vx - c * (gx - gn * ex)
-    ny = vy - c * (gy - gn * ey)
-    nz = vz - c * (gz - gn * ez)
+    nx = vx - c * ax
+    ny = vy - c * ay
+    nz = vz - c * az
     if emit:
         ev_tracer[n_ev] = k
         ev_time[n_ev] = time
@@ -412,6 +441,7 @@ def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, tfrz,
     half_1pa = params[P_HALF_1PA]
     mu_1pa0 = params[P_MU_1PA0]
     rescale_every = np.int64(params[P_RESCALE_EVERY])
+    disks = params[P_DIMENSION] == 2.0
     inelastic = half_1pa < 1.0
     e2ref = fs[F_E2REF]
     st = rng[0]
@@ -477,7 +507,7 @@ def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, tfrz,
                 w += dt * lam
                 time += dt * time_factor
                 prod = 1.0
-                de2, smax, st = _gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st)
+                de2, smax, st = _gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st, disks)
                 n_gas_coll += 1
                 if inelastic:
                     e2 += de2
@@ -504,7 +534,7 @@ def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, tfrz,
                 k = tact[slot]
                 s, st = _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w, time,
                                         mu_1pa0, st, emit, n_ev, ev_tracer, ev_time, ev_pos,
-                                        ev_vpre, ev_vpost, 1.0 / time_factor)
+                                        ev_vpre, ev_vpost, 1.0 / time_factor, disks)
                 n_ev += 1
                 changed = s > umax
                 if changed:
@@ -561,6 +591,7 @@ def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, t
     half_1pa = params[P_HALF_1PA]
     mu_1pa0 = params[P_MU_1PA0]
     rescale_every = np.int64(params[P_RESCALE_EVERY])
+    disks = params[P_DIMENSION] == 2.0
     inelastic = half_1pa < 1.0
     e2ref = fs[F_E2REF]
     gas_stop = ic[I_GAS] + max_gas
@@ -591,7 +622,7 @@ def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, t
                 ic[I_PAIR_GAS] += i + 2
                 continue
             ic[I_PAIR_GAS] += 1
-            de2, smax, st = _gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st)
+            de2, smax, st = _gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st, disks)
             ic[I_GAS] += 1
             if inelastic:
                 fs[F_E2] += de2
@@ -625,7 +656,7 @@ def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, t
             s, st = _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w0 + elapsed * lam,
                                     t_ev, mu_1pa0, st,
                                     emit, n_ev, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost,
-                                    vfactor)
+                                    vfactor, disks)
             n_ev += 1
             ic[I_TR] += 1
             if s > umax:

@@ -53,6 +53,9 @@ class DSMCParameters:
         Events per kernel call (the buffer handed to the accumulator); None =
         DEFAULT_CHUNK_EVENTS (2^15): a buffer that stays in cache while the kernel
         fills it, against the accumulator's work per chunk.
+    dimension : 2 or 3
+        3 (default): hard spheres.  2: hard disks (diameter sigma, positions and velocities
+        3-vectors with z = 0); the units change with it (:func:`dsmc.simulation.units`).
 
     A point whose :func:`memory_estimate` exceeds the machine's memory
     (:func:`physical_memory`) is refused.
@@ -71,9 +74,12 @@ class DSMCParameters:
     discard: int = 0
     dt: float = 0.0
     chunk_events: int | None = None
+    dimension: int = 3
 
     def __post_init__(self):
-        theory.check_point(self.alpha, self.alpha0, self.mass_ratio, self.size_ratio)
+        theory.check_point(self.alpha, self.alpha0, self.mass_ratio, self.size_ratio,
+                           dimension=self.dimension)
+        object.__setattr__(self, "dimension", theory.check_dimension(self.dimension))
         check_int("gas_particles", self.gas_particles, 100)
         check_int("tracers", self.tracers, 1)
         check_int("max_lag", self.max_lag, 1)

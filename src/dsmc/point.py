@@ -21,7 +21,7 @@ from analysis import ReplicaEnsemble, ReplicaResult
 from analysis.ensemble import run_summary
 
 from .parameters import DSMCParameters
-from .simulation import UNITS, expected_collisions, simulate
+from .simulation import expected_collisions, simulate, units
 
 __all__ = ["point_parameters", "plan", "ReplicaTask", "counted_collisions", "summarise",
            "default_max_lag"]
@@ -32,10 +32,12 @@ MAX_AUTO_TRACERS = 50_000
 DSMC_LAG_TOLERANCE = 10.0 ** -7.5   # (1e-5)^1.5: Omega^(K-1) < 1e-5 with K - 1 made 1.5x longer
 
 
-def default_max_lag(alpha, alpha0, mass_ratio, size_ratio) -> int:
-    """K such that Omega^(K-1) < 1e-5 with a 1.5x margin in K - 1, i.e. Omega^(K-1) <= 1e-7.5
-    (c_k ~ Omega^(k-1), Eq. rbrkok; theory Omega), clipped to 16..192 (192 where Omega >= 1)."""
-    omega = float(theory.perseverance(alpha, alpha0, mass_ratio, size_ratio))
+def default_max_lag(alpha, alpha0, mass_ratio, size_ratio, *, dimension=3) -> int:
+    """K such that |Omega|^(K-1) < 1e-5 with a 1.5x margin in K - 1, i.e. |Omega|^(K-1) <= 1e-7.5
+    (c_k ~ Omega^(k-1), Eq. rbrkok; theory Omega in ``dimension``), clipped to 16..192 (192
+    where Omega >= 1)."""
+    omega = float(theory.perseverance(alpha, alpha0, mass_ratio, size_ratio,
+                                      dimension=dimension))
     return int(min(192, max(16, theory.series_length(omega, DSMC_LAG_TOLERANCE) + 1)))
 
 
@@ -113,7 +115,8 @@ def summarise(params: DSMCParameters, results, *, seed, wall_seconds=None,
                      for s in scalars)
     core_seconds = sum(s["replica_wall_seconds"] for s in scalars)
     out = run_summary("dsmc", params, d, seed=seed,
-                      tracer_collisions_requested=tracer_collisions_requested, units=UNITS)
+                      tracer_collisions_requested=tracer_collisions_requested,
+                      units=units(params.dimension))
     out["wall_seconds"] = float(core_seconds if wall_seconds is None else wall_seconds)
     out["core_seconds"] = float(core_seconds)
     out["collisions_per_second"] = float(total_coll / core_seconds) if core_seconds > 0 else None
@@ -123,7 +126,8 @@ def summarise(params: DSMCParameters, results, *, seed, wall_seconds=None,
                                              + s["equilibration_tracer_collisions"]
                                              for s in scalars))
     if theory is None:
-        theory = point_summary(params.alpha, params.alpha0, params.mass_ratio, params.size_ratio)
+        theory = point_summary(params.alpha, params.alpha0, params.mass_ratio, params.size_ratio,
+                               dimension=params.dimension)
     out["theory"] = theory
     return out
 
@@ -141,8 +145,10 @@ def point_parameters(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_co
     tracers_given = "tracers" in options
     if "max_lag" not in options:
         # validate the physics parameters first so the error names them
-        DSMCParameters(alpha, alpha0, mass_ratio, size_ratio)
-        options["max_lag"] = default_max_lag(alpha, alpha0, mass_ratio, size_ratio)
+        dimension = options.get("dimension", 3)
+        DSMCParameters(alpha, alpha0, mass_ratio, size_ratio, dimension=dimension)
+        options["max_lag"] = default_max_lag(alpha, alpha0, mass_ratio, size_ratio,
+                                             dimension=dimension)
     if "msd_max_collisions" not in options:
         options["msd_max_collisions"] = int(min(256, 2 * options["max_lag"]))
     params = DSMCParameters(alpha, alpha0, mass_ratio, size_ratio, **options)

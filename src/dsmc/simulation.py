@@ -28,13 +28,21 @@ Velocities reported in the events are the thermostat-frame (scaled)
 velocities v sqrt(T_ref/T(t)), T(t) the gas's instantaneous temperature, so
 their statistics are stationary.
 
-Units (also written to every output file)
------------------------------------------
-m = sigma = 1; gas temperature held at T_ref = 1/2, so v_th = sqrt(2T/m) = 1;
-number density n = 1/(sqrt(2) pi), so the gas Maxwell mean free path
-ell = 1/(sqrt2 pi n sigma^2) = 1 is the unit of length (positions);
-event times in units of the Maxwellian mean free time 1/nu_M of the gas at
-T_ref (nu_M = 4 sqrt(pi) n sigma^2 sqrt(T/m) = 2/sqrt(pi) in ell/v_th units).
+Hard disks (``dimension=2``): the same process in the plane.  The collision rate per
+partner is n sigma_bar |g| B1 with B1 = 2 (the rate of spheres has n pi sigma_bar^2),
+the contact direction is drawn on the circle with the weight (sigma.g) Theta(sigma.g),
+and positions and velocities stay 3-vectors with z = 0, so the events and their
+analysis are those of spheres.
+
+Units (also written to every output file, :func:`units`)
+---------------------------------------------------------
+m = sigma = 1; gas temperature held at T_ref = 1/2 (T = m<v^2>/d), so
+v_th = sqrt(2T/m) = 1; the gas Maxwell mean free path ell = 1 is the unit of length
+(positions): number density n = 1/(sqrt(2) pi) for spheres (ell = 1/(sqrt2 pi n sigma^2)),
+n = 1/(2 sqrt(2)) per unit area for disks (ell = 1/(2 sqrt2 n sigma)); event times in units
+of the Maxwellian mean free time 1/nu_M of the gas at T_ref (nu_M = 4 sqrt(pi) n sigma^2
+sqrt(T/m) = 2/sqrt(pi) for spheres, nu_M = 2 sqrt(pi) n sigma sqrt(T/m) = sqrt(pi)/2 for
+disks, in ell/v_th units: the mean speed over ell in both).
 """
 
 from __future__ import annotations
@@ -52,12 +60,14 @@ from . import _kernels as K
 from .parameters import MIN_CHUNK_EVENTS, DSMCParameters, check_int
 
 __all__ = ["DSMCState", "DSMCSimulation", "simulate", "expected_collisions", "compile_kernels",
-           "UNITS", "initial_state"]
+           "UNITS", "units", "maxwell_frequency", "initial_state"]
 
 T_REF = 0.5
-DENSITY = 1.0 / (math.sqrt(2.0) * math.pi)
-NU_MAXWELL = 2.0 / math.sqrt(math.pi)      # nu_M at T_ref, in v_th / ell
+DENSITY = 1.0 / (math.sqrt(2.0) * math.pi)   # spheres: n sigma^3
+NU_MAXWELL = 2.0 / math.sqrt(math.pi)      # spheres: nu_M at T_ref, in v_th / ell
 TAU_MAXWELL = 1.0 / NU_MAXWELL             # mean free time 1/nu_M, in ell / v_th
+DISK_DENSITY = 1.0 / (2.0 * math.sqrt(2.0))   # disks: n sigma^2
+DISK_NU_MAXWELL = math.sqrt(math.pi) / 2.0    # disks: nu_M at T_ref, in v_th / ell
 
 UNITS = {
     "mass": "gas particle mass m = 1",
@@ -67,6 +77,25 @@ UNITS = {
     "temperature": "gas temperature T = 1/2 (thermostat frame)",
     "density": "n sigma^3 = 1/(sqrt(2) pi) (irrelevant: homogeneous dilute gas, chi = 1)",
 }
+DISK_UNITS = dict(
+    UNITS,
+    length="Maxwell mean free path of the gas, ell = 1/(2 sqrt(2) n sigma) = 1 (sigma = 1, the "
+           "disk diameter)",
+    time="Maxwellian mean free time 1/nu of the gas, nu = 2 sqrt(pi) n sigma sqrt(T/m)",
+    temperature="gas temperature T = m<v^2>/2 = 1/2 (thermostat frame)",
+    density="n sigma^2 = 1/(2 sqrt(2)) per unit area (irrelevant: homogeneous dilute gas, "
+            "chi = 1)",
+)
+
+
+def units(dimension: int = 3) -> dict:
+    """The units of a run in ``dimension`` 3 (spheres, :data:`UNITS`) or 2 (disks)."""
+    return dict(UNITS if theory.check_dimension(dimension) == 3 else DISK_UNITS)
+
+
+def maxwell_frequency(dimension: int = 3) -> float:
+    """nu_M of the gas at T_ref in units of v_th/ell (the time unit of the events is 1/nu_M)."""
+    return NU_MAXWELL if theory.check_dimension(dimension) == 3 else DISK_NU_MAXWELL
 
 
 @dataclass
@@ -148,9 +177,14 @@ class DSMCState:
         return int(self.ic[K.I_ACTIVE])
 
     @property
+    def dimension(self) -> int:
+        """3 (hard spheres) or 2 (hard disks: every z component is 0)."""
+        return int(self.params[K.P_DIMENSION])
+
+    @property
     def tracer_exposure(self) -> float:
         """Integral of the active tracer count over time (units 1/nu_M) since set_quota."""
-        return float(self.fs[K.F_ACTIVE_TIME]) * NU_MAXWELL
+        return float(self.fs[K.F_ACTIVE_TIME]) * maxwell_frequency(self.dimension)
 
     @property
     def gas_collisions(self) -> int:
@@ -163,16 +197,18 @@ class DSMCState:
     @property
     def time(self) -> float:
         """Thermostat-frame time in units of 1/nu_M."""
-        return float(self.fs[K.F_TIME]) * NU_MAXWELL
+        return float(self.fs[K.F_TIME]) * maxwell_frequency(self.dimension)
 
     def moments(self, mass_ratio: float):
-        """(gas a2, T0/T, active tracers) now: a2 = (3/5)<c^4>/<c^2>^2 - 1, T0/T =
-        m0<V^2>/(m<v^2>) with m = 1 over the active tracers (NaN if none)."""
+        """(gas a2, T0/T, active tracers) now: a2 = (d/(d+2))<c^4>/<c^2>^2 - 1 (the fourth
+        cumulant in d dimensions: 3/5 for spheres, 1/2 for disks), T0/T = m0<V^2>/(m<v^2>)
+        with m = 1 over the active tracers (NaN if none)."""
         n_act = self.active_tracers
         s2, s4, t2 = K.moments(self.gas_velocity, self.tracer_velocity, self.fs[K.F_LAMBDA],
                                self.tracer_active, n_act)
         n = self.gas_speed.shape[0]
-        a2 = 0.6 * (s4 / n) / (s2 / n) ** 2 - 1.0
+        d = self.dimension
+        a2 = d / (d + 2.0) * (s4 / n) / (s2 / n) ** 2 - 1.0
         ratio = mass_ratio * (t2 / n_act) / (s2 / n) if n_act else float("nan")
         return a2, ratio, float(n_act)
 
@@ -181,25 +217,30 @@ def initial_state(params: DSMCParameters, seed: int) -> DSMCState:
     """Maxwellian gas at T_ref (zero total momentum) and Maxwellian tracers at T_ref, at the
     origin."""
     rng = K.seed_rng(np.uint64(int(seed) & 0xFFFFFFFFFFFFFFFF))
-    ng, nt = params.gas_particles, params.tracers
-    gv = K.maxwellian(rng, ng, T_REF)
+    ng, nt, d = params.gas_particles, params.tracers, params.dimension
+    gv = K.maxwellian(rng, ng, T_REF, d)
     gv -= gv.mean(axis=0)
-    tv = K.maxwellian(rng, nt, T_REF / params.mass_ratio)
+    tv = K.maxwellian(rng, nt, T_REF / params.mass_ratio, d)
     fs = np.zeros(K.N_F)
     ic = np.zeros(K.N_I, dtype=np.int64)
     fs[K.F_LAMBDA] = 1.0
-    fs[K.F_E2REF] = 3.0 * ng * T_REF
+    fs[K.F_E2REF] = float(d) * ng * T_REF
     sigma_bar = 0.5 * (1.0 + params.size_ratio)
     mu = 1.0 / (1.0 + params.mass_ratio)
     # rescale period: 2 collisions per particle (exact, so only cost matters); the
     # blocked variant measures its step in mean free times at T_ref, so keep T close.
     every = ng if params.dt == 0 else max(1, ng // 20)
     kparams = np.zeros(K.N_P)
-    kparams[K.P_GAS_RATE] = DENSITY * math.pi
-    kparams[K.P_TRACER_RATE] = DENSITY * math.pi * sigma_bar ** 2
+    if d == 3:   # n B1 sigma^(d-1), B1 = pi
+        kparams[K.P_GAS_RATE] = DENSITY * math.pi
+        kparams[K.P_TRACER_RATE] = DENSITY * math.pi * sigma_bar ** 2
+    else:        # B1 = 2
+        kparams[K.P_GAS_RATE] = DISK_DENSITY * 2.0
+        kparams[K.P_TRACER_RATE] = DISK_DENSITY * 2.0 * sigma_bar
     kparams[K.P_HALF_1PA] = 0.5 * (1.0 + params.alpha)
     kparams[K.P_MU_1PA0] = mu * (1.0 + params.alpha0)
     kparams[K.P_RESCALE_EVERY] = float(every)
+    kparams[K.P_DIMENSION] = float(d)
     # One row per particle: a candidate touches one cache line per particle instead of
     # one per array.  The state's arrays are views into these rows.
     gas_rows = np.zeros((ng, K.GAS_COLUMNS))
@@ -273,8 +314,8 @@ class DSMCSimulation:
         """
         st, p = self.state, self.params
         lam = st.fs[K.F_LAMBDA]
-        t_now = st.fs[K.F_E2] / (3.0 * p.gas_particles)
-        v = K.maxwellian(st.rng, p.tracers, t_now / p.mass_ratio)
+        t_now = st.fs[K.F_E2] / (float(p.dimension) * p.gas_particles)
+        v = K.maxwellian(st.rng, p.tracers, t_now / p.mass_ratio, p.dimension)
         st.tracer_velocity[:] = v / lam
         st.tracer_speed[:] = np.sqrt((st.tracer_velocity ** 2).sum(axis=1))
         st.tracer_position[:] = 0.0
@@ -307,7 +348,8 @@ class DSMCSimulation:
                              "quota (set_quota)")
         emit = on_events is not None
         buf = self._buffer
-        step = self.params.dt * TAU_MAXWELL if self.params.dt > 0 else None
+        nu_m = maxwell_frequency(self.params.dimension)
+        step = self.params.dt * (1.0 / nu_m) if self.params.dt > 0 else None
         kernel = K.advance if step is None else K.advance_blocked
         tracer_rate = st.params[K.P_TRACER_RATE]
         if gas_only:
@@ -325,7 +367,7 @@ class DSMCSimulation:
                 done += k
                 if emit and k:
                     ev = buf.head(k)
-                    ev.time[:] *= NU_MAXWELL
+                    ev.time[:] *= nu_m
                     on_events(ev)
         finally:
             st.params[K.P_TRACER_RATE] = tracer_rate
@@ -347,7 +389,7 @@ def expected_collisions(params: DSMCParameters, tracer_collisions: int) -> float
     gas_eq = math.ceil(p.equilibration * p.gas_particles / 2)
     # gas collisions per tracer collision: (N_gas nu / 2) / (N_tr nu0)
     per = p.gas_particles / (2.0 * p.tracers * float(
-        theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)))
+        theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio, dimension=p.dimension)))
     quota_eq = max(1, math.ceil(p.tracer_equilibration_per_tracer))
     quota = tracer_collisions // p.tracers
     total = gas_eq

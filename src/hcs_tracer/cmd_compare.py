@@ -23,7 +23,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from .cli import UsageError
-from .point_options import add_point_arguments, add_run_arguments, check_point_and_run
+from .point_options import (add_dimension_argument, add_point_arguments, add_run_arguments,
+                            check_point_and_run, parse_dimension)
 from .report import COMMON_ROWS, plus_minus, series_note, wrapped
 
 HELP = "theory vs DSMC vs EDMD side by side: c_{k+1}/c_k, MSD, velocity ratios, z = (EDMD-DSMC)/SE"
@@ -65,6 +66,7 @@ PREDICTION = {key: theory_key for _, key, theory_key in COMMON_ROWS}
 def add_parser(subparsers):
     p = subparsers.add_parser("compare", help=HELP, description=__doc__.splitlines()[0])
     add_point_arguments(p)
+    add_dimension_argument(p)
     add_run_arguments(p, default_collisions="1e7", run_file=False,
                       collisions_help="DSMC counted tracer collisions over all replicas "
                                       "(default 1e7, as hcs-tracer dsmc)")
@@ -85,7 +87,7 @@ def add_parser(subparsers):
     g.add_argument("--no-edmd", action="store_true", help="theory and DSMC only")
     p.add_argument("--max-lag", type=int, default=None, metavar="K",
                    help="lags k = 1..K of <r1.rk> for both simulators (default: from Omega, "
-                        "16..64, as hcs-tracer edmd)")
+                        "16..64, as hcs-tracer edmd; with --dimension 2, as hcs-tracer dsmc)")
     p.add_argument("--plot", metavar="PATH",
                    help="write a figure of c_k against k (log axis): theory, DSMC, EDMD (PNG "
                         "unless PATH names another matplotlib format)")
@@ -97,12 +99,20 @@ def add_parser(subparsers):
 # Checking the options (everything before the first simulation starts)
 # ----------------------------------------------------------------------------
 
-def lag_of(args, alpha0) -> int:
-    """K for both simulators: --max-lag, else EDMD's default (EDMD's memory bounds K)."""
-    from edmd import default_max_lag
+def lag_of(args, alpha0, dimension=3) -> int:
+    """K for both simulators: --max-lag, else EDMD's default (EDMD's memory bounds K); for
+    disks (DSMC only) DSMC's default."""
+    point = (args.alpha, alpha0, args.mass_ratio, args.size_ratio)
+    if args.max_lag is not None:
+        k = args.max_lag
+    elif dimension == 3:
+        from edmd import default_max_lag
 
-    k = args.max_lag if args.max_lag is not None else default_max_lag(
-        args.alpha, alpha0, args.mass_ratio, args.size_ratio)
+        k = default_max_lag(*point)
+    else:
+        from dsmc import default_max_lag
+
+        k = default_max_lag(*point, dimension=dimension)
     if k < N_RATIOS + 1:
         raise UsageError(f"--max-lag must be >= {N_RATIOS + 1} (the table shows c2/c1 ... "
                          f"c{N_RATIOS + 1}/c{N_RATIOS}); got {k}")
@@ -254,22 +264,28 @@ def run(args) -> int:
     from .points import dsmc_point, edmd_point
 
     alpha0 = check_point_and_run(args)
+    dimension = parse_dimension(args.dimension)
+    if dimension == 2 and not args.no_edmd:
+        raise UsageError("--dimension 2: EDMD of hard disks is not available; add --no-edmd to "
+                         "compare the theory with DSMC of disks")
     if args.replicas < 2:
         raise UsageError(f"--replicas must be >= 2 (standard errors are jackknife estimates "
                          f"over replicas); got {args.replicas}")
-    max_lag = lag_of(args, alpha0)
+    max_lag = lag_of(args, alpha0, dimension)
     dsmc_total = check_dsmc(args, max_lag)
     edmd_params, edmd_total = (None, None) if args.no_edmd else build_edmd_parameters(args, max_lag)
     if args.plot:
         check_plot_path(args.plot)
 
-    theory_record = theory.point_summary(args.alpha, alpha0, args.mass_ratio, args.size_ratio)
+    theory_record = theory.point_summary(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
+                                         dimension=dimension)
     notes = []
     if not theory_record["valid"]:
         notes.append(f"Omega = {theory_record['perseverance']:.4f}: {INVALID_WORDS}")
     dsmc = dsmc_point(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
                       tracer_collisions=dsmc_total, replicas=args.replicas, seed=args.seed,
-                      workers=args.workers, quiet=args.quiet, max_lag=max_lag)
+                      workers=args.workers, quiet=args.quiet, max_lag=max_lag,
+                      dimension=dimension)
     edmd = None
     if edmd_params is not None:
         from edmd import ClusteringWarning
@@ -288,7 +304,7 @@ def run(args) -> int:
             notes.append(note)
     out = {
         "parameters": {
-            "alpha": args.alpha, "alpha0": alpha0, "mass_ratio": args.mass_ratio,
+            "dimension": dimension, "alpha": args.alpha, "alpha0": alpha0, "mass_ratio": args.mass_ratio,
             "size_ratio": args.size_ratio, "seed": args.seed, "replicas": args.replicas,
             "max_lag": max_lag, "tracer_collisions": dsmc_total,
             "edmd_tracer_collisions": edmd_total,
@@ -338,7 +354,7 @@ def format_comparison(out: dict) -> str:
     msd = th["msd_per_collision"]
     dp = dsmc["parameters"]
     lines = [
-        f"compare  alpha={par['alpha']:g} alpha0={par['alpha0']:g} m0/m={par['mass_ratio']:g} "
+        f"compare  {'hard disks, ' if par['dimension'] == 2 else ''}alpha={par['alpha']:g} alpha0={par['alpha0']:g} m0/m={par['mass_ratio']:g} "
         f"sigma0/sigma={par['size_ratio']:g}  seed={par['seed']}, {par['replicas']} replicas "
         f"each, K={par['max_lag']}",
         f"  theory  Omega = {omega:.4f} (Eq. (Omegafinal) of Yuste et al., arXiv:2505.02777), "

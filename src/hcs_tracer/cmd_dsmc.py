@@ -12,7 +12,8 @@ from __future__ import annotations
 import sys
 
 from .cli import UsageError, in_option_names
-from .point_options import add_point_arguments, add_run_arguments, check_point_and_run, parse_count
+from .point_options import (add_dimension_argument, add_point_arguments, add_run_arguments,
+                            check_point_and_run, parse_count, parse_dimension)
 
 HELP = "DSMC of the HCS with tracer particles: c_k, ratios, MSD, T0/T, a2 with standard errors"
 
@@ -20,6 +21,7 @@ HELP = "DSMC of the HCS with tracer particles: c_k, ratios, MSD, T0/T, a2 with s
 def add_parser(subparsers):
     p = subparsers.add_parser("dsmc", help=HELP, description=__doc__.splitlines()[0])
     add_point_arguments(p)
+    add_dimension_argument(p)
     add_run_arguments(p, default_collisions="1e7",
                       collisions_help="counted (post-equilibration) tracer collisions over all "
                                       "replicas (default 1e7); every tracer counts the same "
@@ -51,7 +53,8 @@ OPTIONS = ("gas_particles", "tracers", "max_lag", "msd_max_collisions", "equilib
 
 
 def build_parameters(args):
-    """(DSMCParameters, requested tracer collisions, options) from parsed arguments.
+    """(DSMCParameters, requested tracer collisions, options) from parsed arguments
+    (``options``: the DSMCParameters fields the command sets, ``dimension`` among them).
 
     Every check of the command (a UsageError names the option), so ``hcs-tracer
     sweep`` refuses a point for the same reasons ``hcs-tracer dsmc`` would.
@@ -64,6 +67,7 @@ def build_parameters(args):
         if v is not None and v <= 0 and name not in ("dt", "equilibration", "tracer_equilibration"):
             raise UsageError(f"--{name.replace('_', '-')} must be >= 1; got {v}")
     total = parse_count(args.tracer_collisions)
+    options["dimension"] = parse_dimension(args.dimension)
     try:
         params = point_parameters(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
                                   tracer_collisions=total, replicas=args.replicas, **options)
@@ -93,7 +97,7 @@ def format_summary(out: dict, terms: int = 5) -> str:
     from .report import format_summary as _format
 
     header = [
-        f"DSMC  alpha={out['alpha']:g} alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
+        f"DSMC  {'hard disks, ' if out['dimension'] == 2 else ''}alpha={out['alpha']:g} alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
         f"sigma0/sigma={out['size_ratio']:g}  seed={out['seed']}",
         f"  {out['replicas']} replicas, {out['tracer_collisions']:,} counted tracer collisions, "
         f"{out['parameters']['gas_particles']} gas particles, {out['parameters']['tracers']} tracers "

@@ -15,9 +15,10 @@ import itertools
 
 import theory
 from analysis.json_values import json_text
-from theory._domain import check_dimension, check_positive, check_restitution
+from theory._domain import check_positive, check_restitution
 
 from .cli import UsageError
+from .point_options import add_dimension_argument, parse_dimension
 
 HELP = "closed forms: beta, T0/T, <omega>, Omega, 1/(1-Omega), Sonine l_e/l0, MSD time scales"
 
@@ -30,8 +31,7 @@ def add_parser(subparsers):
                    help="tracer-gas coefficient of restitution in (0, 1] (default: = --alpha)")
     p.add_argument("--mass-ratio", default="1", metavar="M", help="m0/m > 0 (default 1)")
     p.add_argument("--size-ratio", default="1", metavar="S", help="sigma0/sigma > 0 (default 1)")
-    p.add_argument("--dimension", default="3", metavar="D",
-                   help="3 for hard spheres (default), 2 for hard disks")
+    add_dimension_argument(p)
     p.add_argument("--kappa", default=1.0, type=float, metavar="K",
                    help="<r^2>/(2 l0^2) for the random-walk l_e/l0 "
                         "(default 1; ~1.0506 for elastic spheres with m0=m)")
@@ -60,18 +60,6 @@ def parse_list(option: str, text: str) -> list[float]:
         except ValueError:
             raise UsageError(f"{option}: {item!r} is not a number") from None
     return values
-
-
-def parse_dimension(text) -> int:
-    """'2' or '3' -> int; anything else raises UsageError naming --dimension."""
-    try:
-        value = int(str(text).strip())
-    except ValueError:
-        value = text
-    try:
-        return check_dimension(value, "--dimension")
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
 
 
 def grid_points(args) -> tuple[list[tuple[float, float, float, float]], bool]:

@@ -10,7 +10,8 @@ import math
 
 from .cli import UsageError
 
-__all__ = ["add_point_arguments", "add_run_arguments", "parse_count", "check_point_and_run"]
+__all__ = ["add_point_arguments", "add_run_arguments", "add_dimension_argument", "parse_count",
+           "parse_dimension", "check_point_and_run"]
 
 
 def parse_count(text: str, option: str = "--tracer-collisions") -> int:
@@ -32,6 +33,26 @@ def add_point_arguments(p) -> None:
     p.add_argument("--mass-ratio", type=float, default=1.0, metavar="M", help="m0/m > 0 (default 1)")
     p.add_argument("--size-ratio", type=float, default=1.0, metavar="S",
                    help="sigma0/sigma > 0 (default 1)")
+
+
+def add_dimension_argument(p) -> None:
+    """--dimension D: 3 (hard spheres, the default) or 2 (hard disks); see parse_dimension."""
+    p.add_argument("--dimension", default="3", metavar="D",
+                   help="3 for hard spheres (default), 2 for hard disks")
+
+
+def parse_dimension(text) -> int:
+    """'2' or '3' -> int; anything else raises UsageError naming --dimension."""
+    from theory import check_dimension
+
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        value = text
+    try:
+        return check_dimension(value, "--dimension")
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def add_run_arguments(p, *, default_collisions: str, collisions_help: str,

@@ -24,7 +24,7 @@ from .replicas import run_replicas
 from .store import replica_store
 
 __all__ = ["dsmc_point", "edmd_point", "dsmc_task", "edmd_task", "summarise_point",
-           "write_replica", "read_replica"]
+           "run_units", "write_replica", "read_replica"]
 
 
 def dsmc_task(params, tracer_collisions: int, replicas: int):
@@ -42,6 +42,15 @@ def edmd_task(params, replicas: int, **task_options):
 
     task = EDMDTask(params, **task_options)
     return task, replicas * task.expected_work()
+
+
+def run_units(method, params) -> dict:
+    """The units a run file of this point records (DSMC's depend on the dimension)."""
+    if method == "dsmc":
+        from dsmc.simulation import units
+
+        return units(params.dimension)
+    return importlib.import_module(f"{method}.simulation").UNITS
 
 
 def write_replica(store, i, replica_seed, result):
@@ -84,18 +93,18 @@ def dsmc_point(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_collisio
 
     ``tracer_collisions``: counted tracer collisions over all replicas (every
     tracer counts the same number, so the total done can be slightly less);
-    ``options``: DSMCParameters fields (see :func:`dsmc.point.point_parameters`);
+    ``options``: DSMCParameters fields (see :func:`dsmc.point.point_parameters`), e.g.
+    ``dimension=2`` for hard disks;
     ``output``: path of an HDF5 run file.
     """
     from dsmc.point import point_parameters
-    from dsmc.simulation import UNITS
 
     params = point_parameters(alpha, alpha0, mass_ratio, size_ratio,
                               tracer_collisions=tracer_collisions, replicas=replicas, **options)
     task, total = dsmc_task(params, tracer_collisions, replicas)
     t0 = _time.perf_counter()
     with replica_store(output, method="dsmc", parameters=params.to_dict(), seed=seed,
-                       replicas=replicas, units=UNITS, command=command,
+                       replicas=replicas, units=run_units("dsmc", params), command=command,
                        write=write_replica) as (store, on_result):
         results = run_replicas(task, replicas, seed, workers=workers, desc="dsmc", quiet=quiet,
                                on_result=on_result, total=total)

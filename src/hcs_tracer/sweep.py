@@ -56,6 +56,7 @@ NOT_POINT_OPTIONS = ("help", "workers", "json", "quiet", "output", "trajectory",
                      "frame_interval", "frame_clock", "collision_log", "log_tracers")
 CSV_RATIOS = 4  # c2/c1 ... c5/c4, as hcs-tracer compare
 RECORD_NAME = "replica-{:04d}.h5"
+_DIMENSION_WORDS = {2: "hard disks (dimension 2)", 3: "hard spheres (dimension 3)"}
 _RECORD = re.compile(r"replica-(\d{4,})\.h5")
 
 
@@ -234,8 +235,9 @@ def _build_point(method, module, args, name, grid) -> SweepPoint:
 def record_done(path: Path, point: SweepPoint, replica: int) -> bool:
     """True if the record exists and was made by this task; False if absent.
 
-    A record made with other parameters, seed or package version raises
-    ValueError: reusing it would mix two different sweeps.
+    A record made with other parameters (among them the dimension: one that has none
+    was made for spheres), seed or package version raises ValueError: reusing it would
+    mix two different sweeps.
     """
     import h5py
 
@@ -256,6 +258,14 @@ def record_done(path: Path, point: SweepPoint, replica: int) -> bool:
     except (OSError, KeyError, ValueError) as exc:
         raise ValueError(f"record {path} is unreadable ({exc}); delete it to recompute it") from None
     want["replica_seed"] = point.seeds[replica]
+    if isinstance(got["parameters"], dict) and "dimension" in want["parameters"]:
+        # a record written before the key existed holds hard spheres
+        got["parameters"].setdefault("dimension", 3)
+        d_got, d_want = got["parameters"]["dimension"], want["parameters"]["dimension"]
+        if d_got != d_want:
+            raise ValueError(f"record {path} was made for {_DIMENSION_WORDS.get(d_got, d_got)}, "
+                             f"this sweep asks for {_DIMENSION_WORDS.get(d_want, d_want)}: use "
+                             "another store, or delete the record to recompute it")
     differ = [k for k in want if got[k] != want[k]]
     if "parameters" in differ:
         keys = sorted(k for k in set(want["parameters"]) | set(got["parameters"] or {})
@@ -269,9 +279,9 @@ def record_done(path: Path, point: SweepPoint, replica: int) -> bool:
 
 def write_record(path: Path, point: SweepPoint, replica: int, result, command: str) -> None:
     """One finished task as a record, atomically (temporary file, then rename)."""
-    from .points import write_replica
+    from .points import run_units, write_replica
 
-    units = importlib.import_module(f"{point.method}.simulation").UNITS
+    units = run_units(point.method, point.params)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
@@ -402,7 +412,8 @@ def describe_store(path) -> dict:
 
 # ------------------------------------------------------------------ summaries
 def csv_row(sweep: Sweep, point: SweepPoint, s: dict) -> dict:
-    """One summary.csv row: the point, c_{k+1}/c_k and the MSD per collision ± SE, theory Omega."""
+    """One summary.csv row: the point, c_{k+1}/c_k and the MSD per collision ± SE, theory Omega,
+    the dimension."""
     row = {"method": s["method"], "alpha": s["alpha"], "alpha0": s["alpha0"],
            "mass_ratio": s["mass_ratio"], "size_ratio": s["size_ratio"]}
     row.update({k: v for k, v in point.grid.items() if k not in row})
@@ -416,6 +427,7 @@ def csv_row(sweep: Sweep, point: SweepPoint, s: dict) -> dict:
     row["msd_per_collision_se"] = s["msd_per_collision_se"]
     row["omega_theory"] = s["theory"].get("perseverance")
     row["msd_per_collision_theory"] = s["theory"].get("msd_per_collision")
+    row["dimension"] = s["dimension"]   # last, unless it is a grid key
     return row
 
 
