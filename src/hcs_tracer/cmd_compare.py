@@ -304,8 +304,9 @@ def run(args) -> int:
             notes.append(note)
     out = {
         "parameters": {
-            "dimension": dimension, "alpha": args.alpha, "alpha0": alpha0, "mass_ratio": args.mass_ratio,
-            "size_ratio": args.size_ratio, "seed": args.seed, "replicas": args.replicas,
+            "dimension": dimension, "alpha": args.alpha, "alpha0": alpha0,
+            "mass_ratio": args.mass_ratio, "size_ratio": args.size_ratio, "seed": args.seed,
+            "replicas": args.replicas,
             "max_lag": max_lag, "tracer_collisions": dsmc_total,
             "edmd_tracer_collisions": edmd_total,
             "density": None if edmd is None else edmd_params.density,
@@ -354,7 +355,8 @@ def format_comparison(out: dict) -> str:
     msd = th["msd_per_collision"]
     dp = dsmc["parameters"]
     lines = [
-        f"compare  {'hard disks, ' if par['dimension'] == 2 else ''}alpha={par['alpha']:g} alpha0={par['alpha0']:g} m0/m={par['mass_ratio']:g} "
+        f"compare  {'hard disks, ' if par['dimension'] == 2 else ''}alpha={par['alpha']:g} "
+        f"alpha0={par['alpha0']:g} m0/m={par['mass_ratio']:g} "
         f"sigma0/sigma={par['size_ratio']:g}  seed={par['seed']}, {par['replicas']} replicas "
         f"each, K={par['max_lag']}",
         f"  theory  Omega = {omega:.4f} (Eq. (Omegafinal) of Yuste et al., arXiv:2505.02777), "

@@ -97,7 +97,8 @@ def format_summary(out: dict, terms: int = 5) -> str:
     from .report import format_summary as _format
 
     header = [
-        f"DSMC  {'hard disks, ' if out['dimension'] == 2 else ''}alpha={out['alpha']:g} alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
+        f"DSMC  {'hard disks, ' if out['dimension'] == 2 else ''}alpha={out['alpha']:g} "
+        f"alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
         f"sigma0/sigma={out['size_ratio']:g}  seed={out['seed']}",
         f"  {out['replicas']} replicas, {out['tracer_collisions']:,} counted tracer collisions, "
         f"{out['parameters']['gas_particles']} gas particles, {out['parameters']['tracers']} tracers "
