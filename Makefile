@@ -32,6 +32,7 @@ bench: $(STAMP)
 validate: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
 	$(BIN)/python validation/table1.py --quick
+	$(BIN)/python validation/table1_disks.py --quick
 	$(BIN)/python validation/paper_figures.py --quick --quiet
 
 clean:

@@ -16,6 +16,10 @@ Figures (single process = one core unless stated):
                             tracer collision against the stationary ratio N nu / (2 N_tr nu0))
   time_to_se                wall seconds of `hcs_tracer.points.dsmc_point` (all cores) to reach SE(c2/c1) <= 5e-4
                             at alpha = alpha0 = 0.8, m0 = m, sigma0 = sigma, 10 replicas
+  dimension_pair            hard disks against hard spheres, paired in this process: the gas alone,
+                            the tracer kernel alone and a full replica, d = 3 and d = 2 alternately
+                            (``--dimension 2``: only this; ``--rounds`` pairs), with the median of
+                            the per-round ratios d = 2 / d = 3
 Appends one record to benchmarks/results/dsmc.json.  CPU time (process_time) is used for
 per-core rates, so other load on the machine inflates them less than wall time would.
 """
@@ -33,10 +37,10 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def gas_rate(n_gas, seconds):
+def gas_rate(n_gas, seconds, dimension=3):
     from dsmc import DSMCParameters, DSMCSimulation
 
-    p = DSMCParameters(alpha=0.8, alpha0=0.8, gas_particles=n_gas, tracers=1)
+    p = DSMCParameters(alpha=0.8, alpha0=0.8, gas_particles=n_gas, tracers=1, dimension=dimension)
     sim = DSMCSimulation(p, 1, buffer_events=16)
     sim.advance(gas_collisions=10 * n_gas, gas_only=True)
     n0, t0 = sim.gas_collisions, time.process_time()
@@ -45,12 +49,12 @@ def gas_rate(n_gas, seconds):
     return (sim.gas_collisions - n0) / (time.process_time() - t0)
 
 
-def _tracers_only(n_tr, chunk):
+def _tracers_only(n_tr, chunk, dimension=3):
     """A stationary DSMCSimulation with the gas stream switched off: only tracer candidates."""
     from dsmc import DSMCParameters, DSMCSimulation
     from dsmc import _kernels as K
 
-    p = DSMCParameters(alpha=0.8, alpha0=0.8, tracers=n_tr)
+    p = DSMCParameters(alpha=0.8, alpha0=0.8, tracers=n_tr, dimension=dimension)
     sim = DSMCSimulation(p, 2, buffer_events=chunk)
     sim.advance(gas_collisions=10 * p.gas_particles)
     sim.state.params[K.P_GAS_RATE] = 0.0
@@ -62,9 +66,9 @@ def _next_chunk(sim, chunk, on_events):
     return sim.advance(tracer_collisions=sim.tracer_collisions + chunk, on_events=on_events)
 
 
-def tracer_kernel_rate(n_tr, seconds, chunk=1 << 15):
+def tracer_kernel_rate(n_tr, seconds, chunk=1 << 15, dimension=3):
     """Tracer collisions/s of the kernel with events written; a few chunks kept for the analysis."""
-    p, sim = _tracers_only(n_tr, chunk)
+    p, sim = _tracers_only(n_tr, chunk, dimension)
     events = []
 
     def keep(ev):
@@ -104,11 +108,11 @@ def tracer_with_analysis_rate(n_tr, seconds, max_lag, chunk=1 << 15):
     return n / (time.process_time() - t0)
 
 
-def replica_rate(collisions):
+def replica_rate(collisions, dimension=3):
     """A full replica at the defaults (alpha = 0.8): everything, per CPU second."""
     from dsmc import DSMCParameters, simulate
 
-    p = DSMCParameters(alpha=0.8, alpha0=0.8)
+    p = DSMCParameters(alpha=0.8, alpha0=0.8, dimension=dimension)
     t0 = time.process_time()
     acc, s = simulate(p, 3, collisions)
     cpu = time.process_time() - t0
@@ -156,6 +160,29 @@ def time_to_se(target, quick):
     return rec
 
 
+def dimension_pair(n_gas, n_tr, seconds, rounds, replica_collisions):
+    """Disks against spheres, alternately in this process (the same load for both): CPU-time
+    rates of the gas alone, the tracer kernel alone and a full replica (all collisions), each
+    round d = 3 then d = 2; the median of the rates and of the per-round ratios d2/d3."""
+    import statistics
+
+    cases = {"gas_collisions_per_s": lambda d: gas_rate(n_gas, seconds, d),
+             "tracer_kernel_per_s": lambda d: tracer_kernel_rate(n_tr, seconds, dimension=d)[0],
+             "replica_collisions_per_s":
+                 lambda d: replica_rate(replica_collisions, d)["replica_collisions_per_s"]}
+    rates = {name: {3: [], 2: []} for name in cases}
+    for _ in range(rounds):
+        for name, measure in cases.items():
+            for d in (3, 2):
+                rates[name][d].append(measure(d))
+    out = {"rounds": rounds}
+    for name, r in rates.items():
+        ratios = [b / a for a, b in zip(r[3], r[2])]
+        out[name] = {"d3": statistics.median(r[3]), "d2": statistics.median(r[2]),
+                     "ratio_d2_d3": statistics.median(ratios), "ratios": ratios}
+    return out
+
+
 def memory_1e5_tracers():
     """Peak RSS of one replica with 10^5 tracers at the default K (192), in a child process."""
     import subprocess
@@ -172,20 +199,26 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-memory", action="store_true", help="skip the 10^5-tracer memory run")
+    ap.add_argument("--dimension", type=int, choices=(2,), default=None,
+                    help="2: only the paired comparison of hard disks with hard spheres")
+    ap.add_argument("--rounds", type=int, default=None,
+                    help="rounds of the paired comparison (default 3; quick 1)")
     args = ap.parse_args(argv)
     from dsmc import DSMCParameters
 
     n_gas = DSMCParameters(alpha=1, alpha0=1).gas_particles
+    n_tr = DSMCParameters(alpha=1, alpha0=1).tracers
     secs = 2.0 if args.quick else 6.0
     load0 = os.getloadavg()
     rec = {"date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-           "command": "python benchmarks/bench_dsmc.py" + (" --quick" if args.quick else ""),
+           "command": "python benchmarks/bench_dsmc.py" + " ".join([""] + (argv or sys.argv[1:])),
            "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
            "load_average_start": load0, "gas_particles": n_gas}
+    if args.dimension is not None:
+        return save(pair_only(rec, n_gas, n_tr, args))
     g = gas_rate(n_gas, secs)
     rec["gas_collisions_per_s"] = g
     print(f"gas alone, N_gas={n_gas}: {g / 1e6:.2f} M collisions/s per core", flush=True)
-    n_tr = DSMCParameters(alpha=1, alpha0=1).tracers
     rec["tracers"] = n_tr
     tk, events, p = tracer_kernel_rate(n_tr, secs)
     rec["tracer_kernel_per_s"] = tk
@@ -215,6 +248,25 @@ def main(argv=None):
         rec["peak_rss_bytes_1e5_tracers_K192"] = rss
         print(f"peak RSS, one replica with 10^5 tracers at K=192: "
               f"{'failed' if rss is None else f'{rss / 2**30:.2f} GiB'}", flush=True)
+    pair_only(rec, n_gas, n_tr, args)
+    return save(rec)
+
+
+def pair_only(rec, n_gas, n_tr, args):
+    """The dimension_pair figures into ``rec`` (printed as they come)."""
+    rounds = args.rounds or (1 if args.quick else 3)
+    pair = dimension_pair(n_gas, n_tr, 1.0 if args.quick else 3.0, rounds,
+                          2_000_000 if args.quick else 6_000_000)
+    rec["dimension_pair"] = pair
+    for name, r in pair.items():
+        if name != "rounds":
+            print(f"disks vs spheres, {name}: d=3 {r['d3'] / 1e6:.2f} M, d=2 {r['d2'] / 1e6:.2f} M "
+                  f"per CPU second, ratio d2/d3 {r['ratio_d2_d3']:.3f} (median of {rounds} "
+                  "paired rounds)", flush=True)
+    return rec
+
+
+def save(rec) -> int:
     rec["load_average_end"] = os.getloadavg()
     os.makedirs(os.path.join(HERE, "results"), exist_ok=True)
     path = os.path.join(HERE, "results", "dsmc.json")

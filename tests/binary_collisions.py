@@ -76,3 +76,22 @@ def sonine2(c2, d):
     """The second Sonine polynomial S2(c^2) = c^4/2 - (d+2) c^2/2 + d(d+2)/8, c = v/sqrt(2T/m):
     a first-Sonine distribution is f_M [1 + a2 S2(c^2)]."""
     return 0.5 * c2**2 - 0.5 * (d + 2) * c2 + d * (d + 2) / 8.0
+
+
+def elastic_c2(d, mass_ratio=1.0, n=1_000_000, seed=1):
+    """(c2, standard error) of a tracer in an elastic gas, c2 = 2<r1.r2>/<r^2> (Eq. ckDef),
+    exactly (no approximation of the paper's App. A): in equilibrium the velocities of a
+    tracer's flights are a Markov chain and the flight of velocity v lasts an exponential time
+    of rate nu0(v), proportional to <|v - w|> over the Maxwellian gas velocity w (a non-central
+    chi mean, 1F1(-1/2; d/2; -v^2/2) up to a constant).  So <r1.r2> = <v1.v2 /(nu0(v1) nu0(v2))>
+    and <r^2> = 2 <v1^2/nu0(v1)^2>, v1 a flight velocity (the rate-weighted pairs below) and v2
+    the velocity after the collision that ends it (Eq. a1 with alpha0 = 1).  Units T/m = 1."""
+    from scipy import special
+
+    def rate(v):
+        return special.hyp1f1(-0.5, d / 2.0, -dot(v, v) / 2.0)
+
+    p = Pairs(np.random.default_rng(seed), n, d, var1=1.0 / mass_ratio)
+    v2, _ = p.after(1.0 / (1.0 + mass_ratio), 1.0)
+    nu1, nu2 = rate(p.v1), rate(v2)
+    return ratio(p.rate * dot(p.v1, v2) / (nu1 * nu2), p.rate * dot(p.v1, p.v1) / nu1 ** 2)

@@ -22,6 +22,7 @@ from dsmc import DSMCParameters, DSMCSimulation, simulate
 from dsmc import _kernels as K
 from dsmc.simulation import T_REF, maxwell_frequency, units
 
+from binary_collisions import elastic_c2
 from kac_reference import hcs_fourth_cumulant
 
 
@@ -274,6 +275,26 @@ def test_elastic_disks_are_maxwellian_with_the_disk_collision_frequency_and_free
     assert abs(omega - 0.405806) > 100 * omega_se          # the spheres' value is far away
     t_ratio, t_se = ens.estimate("temperature_ratio")
     assert abs(t_ratio - 1.0) < 4 * t_se + 0.002
+    # c2 = 0.1668 exactly, far above Omega = <omega> = 0.1381 (the paper's approximation misses
+    # by more for disks than for spheres, where c2 = 0.4133 against 0.4058)
+    c2, c2_se = _assert_elastic_c2(ens, 2, 1.0)
+    assert c2 - (math.sqrt(2) - 1) / 3 > 10 * c2_se
+
+
+def _assert_elastic_c2(ens, d, mass_ratio):
+    """c2/c1 = c2 of an elastic gas against its exact value (tests/binary_collisions.py), and
+    away from the theory's Omega = <omega> there, the paper's approximation."""
+    (c2, *_), (c2_se, *_) = ens.estimate("ratios")
+    exact, exact_se = elastic_c2(d, mass_ratio, seed=17)
+    assert abs(c2 - exact) < 4 * math.hypot(c2_se, exact_se), (c2, c2_se, exact, exact_se)
+    return c2, c2_se
+
+
+def test_elastic_spheres_c2_is_the_exact_value():
+    p = DSMCParameters(1.0, 1.0, gas_particles=2000, tracers=2000, max_lag=8,
+                       msd_max_collisions=16)
+    c2, c2_se = _assert_elastic_c2(_ensemble(p, range(4), 400_000), 3, 1.0)
+    assert c2 - float(theory.perseverance(1, 1, 1, 1)) > 4 * c2_se   # 0.4133 against 0.4058
 
 
 def test_elastic_light_large_tracer_among_disks():
@@ -292,6 +313,8 @@ def test_elastic_light_large_tracer_among_disks():
         value, se = ens.estimate(key)
         assert abs(value - want) < 4 * se + 0.001, (key, value, se, want)
     assert float(theory.upsilon(1, 1, m0, s0, dimension=2)) == pytest.approx(ups, rel=1e-12)
+    c2, c2_se = _assert_elastic_c2(ens, 2, m0)     # c2 < 0: the walk is anti-persistent
+    assert c2 < -5 * c2_se
 
 
 @pytest.mark.parametrize("alpha", [0.9, 0.5])
