@@ -74,6 +74,7 @@ def test_compare_of_disks_needs_no_edmd_and_runs_dsmc_against_the_disk_theory(ca
     assert row["quantity"] == "c2/c1" and row["theory"] == out["theory"]["perseverance"]
     code, text, _ = _run(capsys, ["compare", *small, "--no-edmd"])
     assert code == 0 and text.startswith("compare  hard disks, alpha=0.8")
+    assert "c2/c1 0.015 to 0.05 above Omega for hard disks" in " ".join(text.split())
 
 
 def test_sweep_of_disks_and_a_record_of_the_other_dimension(tmp_path, capsys):

@@ -47,6 +47,11 @@ EDMD_COLLISIONS_PER_TRACER = 100
 
 N_RATIOS = 4  # c2/c1 ... c5/c4
 
+# How far the DSMC's c2/c1 is from Omega over the 24 points of Table I (validation/table1.py,
+# validation/table1_disks.py), by dimension
+TABLE1_GAP = {3: "within ~0.01 of Omega",
+              2: "0.015 to 0.05 above Omega for hard disks"}
+
 # The rows after the ratios (summary keys, both simulators report them) and
 # their labels.  The theory beside each is the one hcs-tracer dsmc|edmd print
 # beside it (report.COMMON_ROWS: e.g. Eq. vpvA goes beside <v1>/<v2>, not
@@ -409,8 +414,9 @@ def format_comparison(out: dict) -> str:
         "<omega> from Eq. omegral, <v1>/<v2> estimated by Eq. vpvA), an approximation, not "
         "exact. It predicts c_{k+1}/c_k = Omega for every k (a geometric series, Eq. rbrkok) "
         "and an MSD per collision of 1/(1 - Omega) (Eq. ele2pa); the measured ratios drift with "
-        "k (Table I: c2/c1 within ~0.01 of Omega, later ratios further), and a DSMC - theory "
-        "beyond the DSMC SE is the theory's error, not noise. T0/T is Eq. ecubeta (Maxwellians). "
+        f"k (Table I: c2/c1 {TABLE1_GAP[par['dimension']]}, later ratios further), and a DSMC - "
+        "theory beyond the DSMC SE is the theory's error, not noise. T0/T is Eq. ecubeta "
+        "(Maxwellians). "
         "The measured MSD per collision is "
         f"sum_(k<={par['max_lag']}) c_k.")
     return "\n".join(lines)
