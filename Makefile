@@ -15,10 +15,14 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || test -n "$(PYTHON)" || { echo "make: no Python >= 3.11 found \
 	(tried python3.13, python3.12, python3.11, python3); install one or set PYTHON=" >&2; exit 1; }
+	@echo "make: setting up $(VENV) (a virtual environment with numpy, scipy, numba, h5py," \
+	      "MDAnalysis, matplotlib, tqdm, dask.distributed, pytest; once, about 1-2 min) ..."
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
+	@echo "make: $(VENV) is ready; the first run also compiles the simulation kernels once" \
+	      "(about 15 s for DSMC, 1 min for EDMD)"
 
 demo: $(STAMP)
 	$(BIN)/hcs-tracer demo
