@@ -7,6 +7,7 @@ import h5py
 import pytest
 
 from hcs_tracer.cli import main
+from hcs_tracer.store import seal
 
 import strict_json
 from test_cli_dsmc import SMALL
@@ -111,6 +112,7 @@ def test_a_record_without_the_dimension_key_is_one_of_spheres(tmp_path, capsys):
             params = json.loads(f.attrs["parameters"])
             del params["dimension"]
             f.attrs["parameters"] = json.dumps(params)
+        seal(record)   # as its writer would have
     (store / "summary.json").unlink()
     code, text, err = _run(capsys, ["sweep", str(config), "--workers", "1", "--quiet"])
     assert code == 0, err
