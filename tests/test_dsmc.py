@@ -32,18 +32,20 @@ def _draw_unit_vectors(rng, n):
 
 
 @numba.njit(cache=True)
-def _gas_collision(gv, i, j, half_1pa, rng):
-    """One gas collision with the kernel's rule; also returns the e it drew."""
+def _gas_collision(gv, i, j, half_1pa, rng, disks=False):
+    """One gas collision with the kernel's rule; also returns what it drew: the unit vector e
+    of spheres and the uniform u of disks (the rule's next draws from this state)."""
     st = rng[0]
     gs = np.sqrt((gv ** 2).sum(axis=1))
     gx = gv[i, 0] - gv[j, 0]
     gy = gv[i, 1] - gv[j, 1]
     gz = gv[i, 2] - gv[j, 2]
     gn = math.sqrt(gx * gx + gy * gy + gz * gz)
-    ex, ey, ez, _ = K._unit_vector(st)  # the draw the rule will make from this state
-    de2, smax, st = K._gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st)
+    ex, ey, ez, _ = K._unit_vector(st)
+    u, _ = K._uniform(st)
+    de2, smax, st = K._gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st, disks)
     rng[0] = st
-    return np.array([ex, ey, ez]), de2
+    return np.array([ex, ey, ez]), u, de2
 
 
 def test_rng_is_seeded_and_uniform():
@@ -78,7 +80,7 @@ def test_gas_collision_is_the_app_b_rule(alpha):
     rng = K.seed_rng(11)
     v = np.array([[0.3, -1.2, 0.5], [-0.7, 0.4, 1.1], [0.0, 0.0, 0.0]])
     gv = v.copy()
-    e, de2 = _gas_collision(gv, 0, 1, 0.5 * (1 + alpha), rng)
+    e, _, de2 = _gas_collision(gv, 0, 1, 0.5 * (1 + alpha), rng)
     g = v[0] - v[1]
     sigma = (g / np.linalg.norm(g) - e) / np.linalg.norm(g / np.linalg.norm(g) - e)
     assert sigma @ g > 0
@@ -91,7 +93,9 @@ def test_gas_collision_is_the_app_b_rule(alpha):
 
 
 @numba.njit(cache=True)
-def _tracer_collision(v_tracer, v_gas, mu_1pa0, lam, w, rng):
+def _tracer_collision(v_tracer, v_gas, mu_1pa0, lam, w, rng, disks=False):
+    """One tracer collision with the kernel's rule, its event, and what it drew (as
+    _gas_collision)."""
     st = rng[0]
     tu = v_tracer.reshape(1, 3) / lam
     ts = np.array([math.sqrt((tu ** 2).sum())])
@@ -105,9 +109,10 @@ def _tracer_collision(v_tracer, v_gas, mu_1pa0, lam, w, rng):
     g = v_tracer - v_gas
     gn = math.sqrt((g ** 2).sum())
     ex, ey, ez, _ = K._unit_vector(st)
+    u, _ = K._uniform(st)
     s, st = K._tracer_collide(0, g[0], g[1], g[2], gn, tu, ts, tpos, tw, lam, w, 7.0, mu_1pa0, st,
-                              True, 0, ev_t, ev_time, ev_pos, ev_pre, ev_post, 1.0)
-    return np.array([ex, ey, ez]), ev_pos[0], ev_pre[0], ev_post[0], tu[0] * lam, s * lam
+                              True, 0, ev_t, ev_time, ev_pos, ev_pre, ev_post, 1.0, disks)
+    return np.array([ex, ey, ez]), u, ev_pos[0], ev_pre[0], ev_post[0], tu[0] * lam, s * lam
 
 
 @pytest.mark.parametrize("alpha0, mass_ratio, lam", [(1.0, 1.0, 1.0), (0.6, 2.5, 3.0), (0.3, 0.2, 1e-3)])
@@ -115,7 +120,7 @@ def test_tracer_collision_is_eq_a1(alpha0, mass_ratio, lam):
     v1 = np.array([0.8, -0.1, 0.4])
     v = np.array([-0.3, 0.9, -0.6])
     mu = 1 / (1 + mass_ratio)
-    e, pos, pre, post, stored, speed = _tracer_collision(v1, v, mu * (1 + alpha0), lam, 2.25,
+    e, _, pos, pre, post, stored, speed = _tracer_collision(v1, v, mu * (1 + alpha0), lam, 2.25,
                                                          K.seed_rng(5))
     g = v1 - v
     ghat = g / np.linalg.norm(g)

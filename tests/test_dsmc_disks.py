@@ -24,6 +24,7 @@ from dsmc.simulation import T_REF, maxwell_frequency, units
 
 from binary_collisions import elastic_c2
 from kac_reference import hcs_fourth_cumulant
+from test_dsmc import _gas_collision, _tracer_collision
 
 
 # ---------------------------------------------------------------- the collision rule
@@ -79,24 +80,11 @@ def test_contact_direction_has_the_hard_disk_weight():
     assert np.allclose(sigma, _sigma_from_uniform(u, g), atol=1e-12)
 
 
-@numba.njit(cache=True)
-def _gas_collision_disks(gv, i, j, half_1pa, rng):
-    st = rng[0]
-    gs = np.sqrt((gv ** 2).sum(axis=1))
-    gx = gv[i, 0] - gv[j, 0]
-    gy = gv[i, 1] - gv[j, 1]
-    gn = math.sqrt(gx * gx + gy * gy)
-    u, _ = K._uniform(st)  # the draw the rule will make from this state
-    de2, smax, st = K._gas_collide(gv, gs, i, j, gx, gy, 0.0, gn, half_1pa, st, True)
-    rng[0] = st
-    return u, de2
-
-
 @pytest.mark.parametrize("alpha", [1.0, 0.7, 0.3])
 def test_gas_collision_of_disks_is_the_app_b_rule(alpha):
     v = np.array([[0.3, -1.2, 0.0], [-0.7, 0.4, 0.0], [0.0, 0.0, 0.0]])
     gv = v.copy()
-    u, de2 = _gas_collision_disks(gv, 0, 1, 0.5 * (1 + alpha), K.seed_rng(11))
+    _, u, de2 = _gas_collision(gv, 0, 1, 0.5 * (1 + alpha), K.seed_rng(11), True)
     g = (v[0] - v[1])[:2]
     sigma = _sigma_from_uniform(u, g)
     jump = 0.5 * (1 + alpha) * (g @ sigma) * sigma
@@ -111,42 +99,22 @@ def test_gas_collision_of_disks_is_the_app_b_rule(alpha):
     assert de2 == pytest.approx(-(1 - alpha ** 2) / 2 * (g @ sigma) ** 2, abs=1e-12)
 
 
-@numba.njit(cache=True)
-def _tracer_collision_disks(v_tracer, v_gas, mu_1pa0, lam, rng):
-    st = rng[0]
-    tu = v_tracer.reshape(1, 3) / lam
-    ts = np.array([math.sqrt((tu ** 2).sum())])
-    tpos = np.array([[1.0, 2.0, 0.0]])
-    tw = np.array([0.25])
-    ev_t = np.zeros(1, np.int64)
-    ev_time = np.zeros(1)
-    ev_pos = np.zeros((1, 3))
-    ev_pre = np.zeros((1, 3))
-    ev_post = np.zeros((1, 3))
-    g = v_tracer - v_gas
-    gn = math.sqrt((g ** 2).sum())
-    u, _ = K._uniform(st)
-    s, st = K._tracer_collide(0, g[0], g[1], g[2], gn, tu, ts, tpos, tw, lam, 2.25, 7.0,
-                              mu_1pa0, st, True, 0, ev_t, ev_time, ev_pos, ev_pre, ev_post, 1.0,
-                              True)
-    return u, ev_pos[0], ev_pre[0], ev_post[0], s * lam
-
-
 @pytest.mark.parametrize("alpha0, mass_ratio, lam", [(1.0, 1.0, 1.0), (0.6, 2.5, 3.0),
                                                      (0.3, 0.2, 1e-3)])
 def test_tracer_collision_of_disks_is_eq_a1(alpha0, mass_ratio, lam):
     v1 = np.array([0.8, -0.1, 0.0])
     v = np.array([-0.3, 0.9, 0.0])
     mu = 1 / (1 + mass_ratio)            # m/(m + m0)
-    u, pos, pre, post, speed = _tracer_collision_disks(v1, v, mu * (1 + alpha0), lam,
-                                                       K.seed_rng(5))
+    _, u, pos, pre, post, _, speed = _tracer_collision(v1, v, mu * (1 + alpha0), lam, 2.25,
+                                                       K.seed_rng(5), True)
     g = (v1 - v)[:2]
     sigma = _sigma_from_uniform(u, g)
     v2 = v1[:2] - mu * (1 + alpha0) * (sigma @ g) * sigma   # Eq. (a1)
     assert np.allclose(pre, v1, rtol=1e-13)
     assert np.allclose(post[:2], v2, rtol=1e-12, atol=1e-14) and post[2] == 0.0
     assert speed == pytest.approx(np.linalg.norm(v2), rel=1e-12)
-    assert np.allclose(pos, [1.0 + v1[0] / lam * 2.0, 2.0 + v1[1] / lam * 2.0, 0.0], rtol=1e-13)
+    # the flight from its clock 0.25 to 2.25, in the plane (the start's z = 3 is kept)
+    assert np.allclose(pos, [1.0 + v1[0] / lam * 2.0, 2.0 + v1[1] / lam * 2.0, 3.0], rtol=1e-13)
     # the partner the rule implies, v' = v + (m0/(m + m0))(1 + alpha0)(sigma.g) sigma:
     # momentum m0 v1 + m v is conserved, the normal relative velocity is reversed times alpha0
     partner = v[:2] + (1 - mu) * (1 + alpha0) * (sigma @ g) * sigma

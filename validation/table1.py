@@ -16,12 +16,12 @@ complete row fails the check.
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import math
 import os
 import sys
 import time
+
+from table_files import write_table_files
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "results")
@@ -137,25 +137,12 @@ def main(argv=None):
                      f"{rec['size_ratio']:g} | " + " | ".join(fmt(r[k], e[k]) for k in range(4))
                      + f" | {rec['omega_paper']:.4f} | {rec['omega_theory']:.4f} | {check} |")
     text = "\n".join(lines) + "\n"
-    with open(os.path.join(args.out, f"table1{suffix}.md"), "w") as f:
-        f.write(text)
-    with open(os.path.join(args.out, f"table1{suffix}.csv"), "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["row", "alpha", "alpha0", "mass_ratio", "size_ratio"]
-                   + [f"c{k + 2}/c{k + 1}" for k in range(4)]
-                   + [f"c{k + 2}/c{k + 1}_se" for k in range(4)]
-                   + ["omega_paper", "omega_theory", "msd_per_collision", "msd_per_collision_se",
-                      "temperature_ratio", "a2", "tracer_collisions", "replicas", "wall_seconds"])
-        for rec in records:
-            w.writerow([rec["row"], rec["alpha"], rec["alpha0"], rec["mass_ratio"],
-                        rec["size_ratio"]] + rec["ratios"][:4] + rec["ratios_se"][:4]
-                       + [rec["omega_paper"], rec["omega_theory"], rec["msd_per_collision"],
-                          rec["msd_per_collision_se"], rec["temperature_ratio"], rec["a2"],
-                          rec["tracer_collisions"], rec["replicas"], rec["wall_seconds"]])
-    with open(os.path.join(args.out, f"table1{suffix}.json"), "w") as f:
-        json.dump({"records": records, "wall_seconds": wall, "load_average_start": load,
-                   "collisions_per_row": coll, "replicas": reps, "gas_particles": n_gas}, f,
-                  indent=1)
+    write_table_files(
+        args.out, f"table1{suffix}", text, records,
+        ("omega_paper", "omega_theory", "msd_per_collision", "msd_per_collision_se",
+         "temperature_ratio", "a2", "tracer_collisions", "replicas", "wall_seconds"),
+        {"records": records, "wall_seconds": wall, "load_average_start": load,
+         "collisions_per_row": coll, "replicas": reps, "gas_particles": n_gas})
     print(text)
     print(f"total wall {wall:.0f} s")
     failed = [rec["row"] for rec in records if rec.get("check_passed") is False]

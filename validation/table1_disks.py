@@ -29,12 +29,13 @@ validation/results/table1_disks[_quick]/stores/.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
 import sys
 import time
+
+from table_files import write_table_files
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "results")
@@ -335,36 +336,16 @@ def main(argv=None):
               "gas particle: T0/T = 1; no majorant violation): "
               + ("all passed." if not failed else f"FAILED in rows {sorted(failed)}.")]
     text = "\n".join(lines) + "\n"
-    with open(os.path.join(args.out, f"table1_disks{suffix}.md"), "w") as fh:
-        fh.write(text)
-    with open(os.path.join(args.out, f"table1_disks{suffix}.csv"), "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["row", "alpha", "alpha0", "mass_ratio", "size_ratio"]
-                   + [f"c{k + 2}/c{k + 1}" for k in range(4)]
-                   + [f"c{k + 2}/c{k + 1}_se" for k in range(4)]
-                   + ["omega_theory", "omega_theory_spheres", "spheres_c2_c1",
-                      "spheres_c2_c1_se", "msd_per_collision", "msd_per_collision_se",
-                      "temperature_ratio", "temperature_ratio_theory", "a2", "a2_theory",
-                      "tracer_collisions", "replicas", "core_seconds"])
-        for rec in records:
-            w.writerow([rec["row"], rec["alpha"], rec["alpha0"], rec["mass_ratio"],
-                        rec["size_ratio"]] + rec["ratios"] + rec["ratios_se"]
-                       + [rec["omega_theory"], rec["omega_theory_spheres"],
-                          rec.get("spheres_c2_c1"), rec.get("spheres_c2_c1_se"),
-                          rec["msd_per_collision"], rec["msd_per_collision_se"],
-                          rec["temperature_ratio"], rec["temperature_ratio_theory"], rec["a2"],
-                          rec["a2_theory"], rec["tracer_collisions"], rec["replicas"],
-                          rec["core_seconds"]])
-    from analysis.json_values import json_text
-
-    with open(os.path.join(args.out, f"table1_disks{suffix}.json"), "w") as fh:
-        fh.write(json_text({"dimension": 2, "records": records, "headline": head,
-                            "cost": cost, "cpu_seconds_this_run": cpu,
-                            "wall_seconds_this_run": wall, "load_average_start": load,
-                            "load_average_end": load_end,
-                            "collisions_per_row": coll, "replicas": reps,
-                            "gas_particles": args.gas_particles, "resolved": RESOLVED},
-                           indent=1) + "\n")
+    write_table_files(
+        args.out, f"table1_disks{suffix}", text, records,
+        ("omega_theory", "omega_theory_spheres", "spheres_c2_c1", "spheres_c2_c1_se",
+         "msd_per_collision", "msd_per_collision_se", "temperature_ratio",
+         "temperature_ratio_theory", "a2", "a2_theory", "tracer_collisions", "replicas",
+         "core_seconds"),
+        {"dimension": 2, "records": records, "headline": head, "cost": cost,
+         "cpu_seconds_this_run": cpu, "wall_seconds_this_run": wall, "load_average_start": load,
+         "load_average_end": load_end, "collisions_per_row": coll, "replicas": reps,
+         "gas_particles": args.gas_particles, "resolved": RESOLVED})
     plot(records, os.path.join(args.out, f"table1_disks{suffix}.png"))
     print(text)
     print(f"this run: {cpu:.0f} CPU seconds, {wall:.0f} s wall; computing the rows: "
