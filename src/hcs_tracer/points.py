@@ -32,7 +32,7 @@ from .pool import run_replicas
 from .store import replica_store
 
 __all__ = ["dsmc_point", "edmd_point", "dsmc_task", "edmd_task", "summarise_point",
-           "write_replica", "read_replica", "compile_kernels", "COMPILE_TIME"]
+           "run_units", "write_replica", "read_replica", "compile_kernels", "COMPILE_TIME"]
 
 # How long compiling a method's kernels takes with an empty Numba cache (measured on the
 # project's 2-core host, NUMBA_CACHE_DIR an empty directory: DSMC 14 s, EDMD 56 s of CPU,
@@ -86,6 +86,15 @@ def edmd_task(params, replicas: int, **task_options):
     return task, replicas * task.expected_work()
 
 
+def run_units(method, params) -> dict:
+    """The units a run file of this point records (DSMC's depend on the dimension)."""
+    if method == "dsmc":
+        from dsmc import units
+
+        return units(params.dimension)
+    return importlib.import_module(method).UNITS
+
+
 def write_replica(store, i, replica_seed, result):
     """One finished replica (an :class:`analysis.ReplicaResult`) into a run file: its
     accumulator and scalars, and its diagnostic time series under ``series`` if it has any."""
@@ -126,10 +135,11 @@ def dsmc_point(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_collisio
 
     ``tracer_collisions``: counted tracer collisions over all replicas (every
     tracer counts the same number, so the total done can be slightly less);
-    ``options``: DSMCParameters fields (see :func:`dsmc.point_parameters`);
+    ``options``: DSMCParameters fields (see :func:`dsmc.point_parameters`), e.g.
+    ``dimension=2`` for hard disks;
     ``output``: path of an HDF5 run file.
     """
-    from dsmc import UNITS, point_parameters
+    from dsmc import point_parameters
 
     params = point_parameters(alpha, alpha0, mass_ratio, size_ratio,
                               tracer_collisions=tracer_collisions, replicas=replicas, **options)
@@ -137,7 +147,7 @@ def dsmc_point(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_collisio
     compile_kernels("dsmc", quiet=quiet)
     t0 = _time.perf_counter()
     with replica_store(output, method="dsmc", parameters=params.to_dict(), seed=seed,
-                       replicas=replicas, units=UNITS, command=command,
+                       replicas=replicas, units=run_units("dsmc", params), command=command,
                        write=write_replica) as (store, on_result):
         results = run_replicas(task, replicas, seed, workers=workers, desc="dsmc", quiet=quiet,
                                on_result=on_result, total=total, unit=UNIT)
