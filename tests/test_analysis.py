@@ -9,8 +9,7 @@ import h5py
 import numpy as np
 import pytest
 
-from analysis import (CollisionEvents, ReplicaEnsemble, TracerAccumulator, default_bins,
-                      log_time_grid)
+from analysis import CollisionEvents, ReplicaEnsemble, TracerAccumulator, default_bins
 from analysis.synthetic import persistent_walk, smoluchowski_walk
 
 
@@ -41,7 +40,7 @@ def split(ev, cuts):
                             ev.v_post[a:b]) for a, b in zip(edges[:-1], edges[1:])]
 
 
-def brute_force(ev, n_tracers, K, grid, E, times, path_edges):
+def brute_force(ev, n_tracers, K, grid, E, path_edges):
     """Plain numpy, per tracer, straight from the definitions (docs/analysis.md, conventions)."""
     lag = np.zeros(K)
     pairs = np.zeros(K)
@@ -50,9 +49,6 @@ def brute_force(ev, n_tracers, K, grid, E, times, path_edges):
     r_sum = r2_sum = tau_sum = 0.0
     n_paths = n_coll = 0
     cos_s = om_s = v12_s = v1_s = v2_s = 0.0
-    t_r2 = np.zeros(len(times))
-    t_n = np.zeros(len(times))
-    t_c = np.zeros(len(times))
     all_r = []
     for t in range(n_tracers):
         m = ev.tracer == t
@@ -82,13 +78,6 @@ def brute_force(ev, n_tracers, K, grid, E, times, path_edges):
             if N < len(P):
                 win[g] += np.sum((P[N:] - P[:-N]) ** 2)
                 wcount[g] += len(P) - N
-        rel = T - T[0]
-        for g, tg in enumerate(times):
-            if rel[-1] >= tg:
-                q = np.array([np.interp(tg, rel, P[:, c]) for c in range(3)]) - P[0]
-                t_r2[g] += q @ q
-                t_n[g] += np.searchsorted(rel, tg, side="right") - 1
-                t_c[g] += 1
     dots = lag / pairs
     c = 2 * dots / dots[0]
     c[0] = 1.0
@@ -96,13 +85,11 @@ def brute_force(ev, n_tracers, K, grid, E, times, path_edges):
     return dict(dots=dots, pairs=pairs, c=c, msd_window=win / wcount / (grid * dots[0]),
                 r=r_sum / n_paths, r2=r2_sum / n_paths, tau=tau_sum / n_paths,
                 n_paths=n_paths, n_coll=n_coll, cos=cos_s / n_coll, omega=om_s / n_coll,
-                v12=v12_s / n_coll, v1v2=v1_s / v2_s, msd_time=t_r2 / t_c,
-                n_time=t_n / t_c, time_counts=t_c, hist=hist)
+                v12=v12_s / n_coll, v1v2=v1_s / v2_s, hist=hist)
 
 
 OPTS = dict(max_lag=12, msd_max_collisions=20, msd_grid=np.array([1, 2, 3, 5, 8, 13, 20]),
-            discard=3, msd_times=log_time_grid(0.3, 60.0, 8),
-            free_path_bins=np.linspace(0, 6, 25))
+            discard=3, free_path_bins=np.linspace(0, 6, 25))
 
 
 @pytest.fixture(scope="module")
@@ -123,7 +110,7 @@ def test_streaming_equals_brute_force(small):
     for chunk in split(ev, [17, 18, 200, 333]):
         acc.accumulate(chunk)
     ref = brute_force(ev, nt, OPTS["max_lag"], OPTS["msd_grid"], OPTS["discard"],
-                      OPTS["msd_times"], OPTS["free_path_bins"])
+                      OPTS["free_path_bins"])
     close = dict(rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(acc.dot_products, ref["dots"], **close)
     np.testing.assert_array_equal(acc.pair_counts, ref["pairs"])
@@ -140,10 +127,6 @@ def test_streaming_equals_brute_force(small):
                       ("velocity_ratio", "v12"), ("mean_velocity_ratio", "v1v2")):
         np.testing.assert_allclose(getattr(acc, name), ref[key], **close)
     np.testing.assert_allclose(acc.perseverance, ref["v12"] * ref["omega"], **close)
-    tg, r2t, n_t, counts = acc.msd_time
-    np.testing.assert_array_equal(counts, ref["time_counts"])
-    np.testing.assert_allclose(r2t, ref["msd_time"], **close)
-    np.testing.assert_allclose(n_t, ref["n_time"], **close)
     edges, dens = acc.free_path_distribution
     np.testing.assert_allclose(dens * np.diff(edges) * acc.n_free_paths, ref["hist"], **close)
 
@@ -152,7 +135,7 @@ def test_streaming_equals_brute_force(small):
 # a discard above B, and tracers just below, at and just above the super-block boundaries.
 LONG_OPTS = [
     dict(max_lag=64, msd_max_collisions=64),
-    dict(max_lag=130, msd_max_collisions=256, discard=129, msd_times=log_time_grid(0.5, 300.0, 6),
+    dict(max_lag=130, msd_max_collisions=256, discard=129,
          free_path_bins=np.linspace(0, 6, 25), free_time_bins=np.linspace(0, 5, 11)),
     dict(max_lag=192, msd_max_collisions=200, msd_grid=np.array([1, 7, 50, 127, 128, 129, 200]),
          discard=3, free_path_bins=np.sort(np.random.default_rng(5).uniform(0.01, 10, 40))),
@@ -177,8 +160,7 @@ def test_superblocks_equal_brute_force(long_events, opts):
         acc.accumulate(chunk)
     K = opts["max_lag"]
     grid = opts.get("msd_grid", acc.msd_grid)
-    times = opts.get("msd_times", np.zeros(0))
-    ref = brute_force(ev, nt, K, grid, opts.get("discard", 0), times, acc.free_path_bins)
+    ref = brute_force(ev, nt, K, grid, opts.get("discard", 0), acc.free_path_bins)
     close = dict(rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(acc.pair_counts, ref["pairs"])
     np.testing.assert_allclose(acc.dot_products, ref["dots"], **close)
@@ -192,11 +174,6 @@ def test_superblocks_equal_brute_force(long_events, opts):
                       ("mean_velocity_ratio", "v1v2")):
         np.testing.assert_allclose(getattr(acc, name), ref[key], err_msg=name, **close)
     assert acc.n_free_paths == ref["n_paths"] and acc.n_collisions == ref["n_coll"]
-    if times.size:
-        tg, r2t, n_t, tcounts = acc.msd_time
-        np.testing.assert_array_equal(tcounts, ref["time_counts"])
-        np.testing.assert_allclose(r2t, ref["msd_time"], **close)
-        np.testing.assert_allclose(n_t, ref["n_time"], **close)
     edges, dens = acc.free_path_distribution
     np.testing.assert_allclose(dens * np.diff(edges) * acc.n_free_paths, ref["hist"], **close)
 
@@ -353,22 +330,6 @@ def test_discard_is_per_tracer():
                                rtol=1e-14)
 
 
-def test_msd_time_interpolation_is_exact_for_straight_flights():
-    # one tracer at unit speed along x with collisions at t = 0, 1, 3, 6: x(t) = t
-    t = np.array([0.0, 1.0, 3.0, 6.0])
-    pos = np.zeros((4, 3))
-    pos[:, 0] = t
-    v = np.tile([1.0, 0.0, 0.0], (4, 1))
-    ev = CollisionEvents(np.zeros(4, np.int64), t + 10.0, pos, v, v)
-    acc = TracerAccumulator(1, max_lag=2, msd_max_collisions=2,
-                            msd_times=[0.5, 1.0, 2.5, 6.0, 7.0]).accumulate(ev)
-    grid, r2, n, counts = acc.msd_time
-    np.testing.assert_allclose(r2[:4], grid[:4] ** 2, rtol=1e-14)
-    np.testing.assert_array_equal(n[:4], [0, 1, 1, 3])
-    np.testing.assert_array_equal(counts, [1, 1, 1, 1, 0])
-    assert np.isnan(r2[4])
-
-
 @pytest.mark.parametrize("edges", [
     default_bins(), np.linspace(0, 6, 25), np.logspace(-2, 1, 7),
     np.array([0.5, 0.7, 3.0, 3.1, 9.0]),
@@ -423,33 +384,6 @@ def test_smoluchowski_walk():
                         ("mean_persistence_ratio", 1.5 * np.log(2) * x)):
         v, se = ens.estimate(name)
         assert abs(v - exact) < 4 * se, (name, v, exact, se)
-
-
-def test_msd_against_time_of_a_constant_speed_smoluchowski_walk():
-    """Unit speed, fixed step l: collision n after the origin is at time n l exactly.
-
-    At t = (n + f) l (0 < f < 1): N(t) = n, R(t) = R_n + f r_{n+1}, so
-    <R^2(t)> = l^2 [n + 2 sum_{k=1}^{n-1} (n-k) x^k + 2 f sum_{k=1}^{n} x^k + f^2].
-    """
-    from analysis.synthetic import walk_events
-    x, l, nt, n = 0.6, 1.3, 100, 40
-    nf = [(0, 0.5), (1, 0.25), (3, 0.5), (7, 0.75), (20, 0.5)]
-    grid = np.array([(k + f) * l for k, f in nf])
-
-    def make(rng):
-        shape = (nt, n + 2)
-        return walk_events(rng, nt, n, np.full(shape, l), np.full((nt, n + 1), x), np.ones(shape))
-
-    accs = _replicas(make, 10, n_tracers=nt, max_lag=4, msd_max_collisions=4, discard=3,
-                     msd_times=grid)
-    ens = ReplicaEnsemble(accs)
-    np.testing.assert_allclose(ens.estimate("collisions_time")[0], [k for k, _ in nf])
-    exact = np.array([l * l * (k + 2 * sum((k - j) * x ** j for j in range(1, k))
-                               + 2 * f * sum(x ** j for j in range(1, k + 1)) + f * f)
-                      for k, f in nf])
-    r2, se = ens.estimate("msd_time")
-    assert np.all(np.abs(r2 - exact) < 4 * se + 1e-12), (r2, exact, se)
-    assert accs[0].msd_time[3].tolist() == [nt] * len(nf)
 
 
 def test_persistent_walk():

@@ -2,7 +2,7 @@
 
 :func:`fold_rows` takes the rows in chunk order.  Per row it updates, straight in the
 tracer's hot record (:mod:`analysis._record`), the cheap statistics (velocities, |r|,
-tau, the MSD(t) grid points passed) and writes the position into the tracer's buffer;
+tau) and writes the position into the tracer's buffer;
 the free paths and free times go to the histograms in blocks of STATS_BLOCK rows; when
 the row completes a super-block, :func:`analysis._kernels_pairs.superblock_sums` adds the
 block's pair and window sums.  Per tracer, its rows are taken in their (time) order, so
@@ -25,7 +25,7 @@ from toolchain import jit, prefetch_for_write
 
 from ._kernels_histograms import HIST_COPIES, histogram_add
 from ._kernels_pairs import SUPERBLOCK, new_scratch, superblock_sums
-from ._record import (H_LAST, H_NEXT, H_ORIGIN, H_SEEN, H_SUMS, S_COS, S_FREE_TIME,
+from ._record import (H_LAST, H_SEEN, H_SUMS, S_COS, S_FREE_TIME,
                       S_FREE_TIME2, S_OMEGA, S_PATH, S_PATH4, S_V1, S_V1_OVER_V2, S_V1SQ, S_V2,
                       S_V2SQ)
 
@@ -35,11 +35,10 @@ STATS_BLOCK = 256     # rows whose free paths and times are binned in one pass
 
 
 @jit(error_model="numpy")
-def fold_rows(tracer, time, position, v_pre, v_post, discard, hot, hoti, ring, origin_pos,
-              lag_sums, msd_grid, window_sums,
+def fold_rows(tracer, time, position, v_pre, v_post, discard, hot, hoti, ring, lag_sums,
+              msd_grid, window_sums,
               path_edges, path_layout, path_tbin, path_tsplit, path_hist,
-              time_edges, time_layout, time_tbin, time_tsplit, time_hist,
-              time_grid, time_r2, time_n):
+              time_edges, time_layout, time_tbin, time_tsplit, time_hist):
     """Fold the rows of a checked chunk into the per-tracer state, in chunk order.
 
     Per tracer, its rows are taken in their (time) order and every sum gets the same
@@ -52,7 +51,6 @@ def fold_rows(tracer, time, position, v_pre, v_post, discard, hot, hoti, ring, o
     B = SUPERBLOCK
     hm = C - B
     PX, PY, PZ, RX, RY, RZ, acc = new_scratch(C, K)
-    GT = time_grid.shape[0]
     ph = np.zeros((HIST_COPIES, path_hist.shape[0]), np.int64)
     th = np.zeros((HIST_COPIES, time_hist.shape[0]), np.int64)
     hist_r = np.empty(STATS_BLOCK)
@@ -115,12 +113,7 @@ def fold_rows(tracer, time, position, v_pre, v_post, discard, hot, hoti, ring, o
         pz = position[ui, 2]
         u = j & (B - 1)
         us = np.uint64(hm + u)
-        if j == 0:
-            hot[ut, H_ORIGIN] = ti
-            origin_pos[ut, 0] = px
-            origin_pos[ut, 1] = py
-            origin_pos[ut, 2] = pz
-        else:
+        if j > 0:
             qx = ring[ut, us - np.uint64(1), 0]
             qy = ring[ut, us - np.uint64(1), 1]
             qz = ring[ut, us - np.uint64(1), 2]
@@ -144,19 +137,6 @@ def fold_rows(tracer, time, position, v_pre, v_post, discard, hot, hoti, ring, o
                 hc = histogram_add(hist_r, nh, path_edges, path_layout, path_tbin,
                                     path_tsplit, ph, hc, hist_cells)
                 nh = 0
-            if GT > 0:
-                g = hoti[ut, H_NEXT]
-                t0 = hot[ut, H_ORIGIN]
-                rel = ti - t0
-                while g < GT and time_grid[g] <= rel:
-                    f = (time_grid[g] - (lt - t0)) / tau
-                    ex = qx + f * rx - origin_pos[ut, 0]
-                    ey = qy + f * ry - origin_pos[ut, 1]
-                    ez = qz + f * rz - origin_pos[ut, 2]
-                    time_r2[ut, g] = ex * ex + ey * ey + ez * ez
-                    time_n[ut, g] = j if time_grid[g] == rel else j - 1
-                    g += 1
-                hoti[ut, H_NEXT] = g
         ring[ut, us, 0] = px
         ring[ut, us, 1] = py
         ring[ut, us, 2] = pz

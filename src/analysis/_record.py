@@ -3,8 +3,7 @@
 ``hot[t, :]`` (float64, H_COLUMNS = 16 columns = 128 bytes, one aligned pair of cache
 lines) holds everything a row of tracer t reads or writes except its position buffer:
 ``H_SEEN`` (rows seen, int64 through the int view ``hoti``), ``H_LAST`` (time of its last
-row), ``H_ORIGIN`` (time of its first counted collision), ``H_NEXT`` (next MSD(t) grid
-point, int64) and the N_SUMS scalar sums ``hot[t, H_SUMS + S_*]``.
+row) and the N_SUMS scalar sums ``hot[t, H_SUMS + S_*]``; columns 2, 3 and 15 are free.
 """
 
 # Columns of the per-tracer scalar sums (the order of totals["sums"]).
@@ -21,10 +20,8 @@ S_V2SQ = 9        # sum |v_post|^2
 S_PATH4 = 10      # sum |r_i|^4 (spread of r^2)
 N_SUMS = 11
 
-# Columns of the per-tracer hot record (float64; H_SEEN and H_NEXT are int64 in the int view).
+# Columns of the per-tracer hot record (float64; H_SEEN is int64 in the int view).
 H_SEEN = 0        # rows of the tracer seen (discarded ones included)
 H_LAST = 1        # time of its last row
-H_ORIGIN = 2      # time of its first counted collision
-H_NEXT = 3        # index of the next MSD(t) grid time not yet passed
 H_SUMS = 4        # 4 .. 14: the sums S_*
 H_COLUMNS = 16

@@ -13,6 +13,12 @@ gives no displacement; every later counted collision i gives the free path
 r_i = P_i - P_{i-1} and the free time tau_i = t_i - t_{i-1}.  Velocity
 statistics use every counted collision, the first one included.
 
+The MSD in physical time, <R^2(t)> and <N(t)> on the grid ``msd_times``, has its own origin
+and clock: :meth:`TracerAccumulator.set_time_origin` takes every tracer's position at
+physical time t = 0 (mid-flight), :meth:`~TracerAccumulator.accumulate_timed` the collision
+rows with their physical times, :meth:`~TracerAccumulator.observe_positions` every tracer's
+position at a later time (the end of the run); see :mod:`analysis._kernels_time`.
+
 All sums are kept per tracer in the tracer's own time order and reduced over
 tracers in index order, so any chunking or interleaving of the events gives
 bit-identical results.
@@ -28,6 +34,7 @@ from . import _kernels_checks as checks
 from . import _kernels_fold as fold
 from . import _kernels_histograms as histograms
 from . import _kernels_pairs as pairs
+from . import _kernels_time as clock
 from . import _record as R
 from . import estimators as est
 from .events import CollisionEvents
@@ -64,13 +71,20 @@ def log_collision_grid(n_max: int, per_octave: int = 2) -> np.ndarray:
 
 
 def log_time_grid(t_min: float, t_max: float, per_decade: int = 10) -> np.ndarray:
-    """Log-spaced times from t_min to t_max (simulation time units), for ``msd_times``."""
+    """Log-spaced times from t_min to t_max, ``per_decade`` points per factor 10 (at least
+    2 points, both ends included), for ``msd_times``."""
     if not (np.isfinite(t_min) and t_min > 0):
         raise ValueError(f"t_min must be a positive finite time, got {t_min}")
     if not (np.isfinite(t_max) and t_max > t_min):
         raise ValueError(f"t_max must be a finite time > t_min={t_min}, got {t_max}")
-    n = max(2, int(np.ceil(per_decade * np.log10(t_max / t_min))) + 1)
-    return np.geomspace(t_min, t_max, n)
+    if isinstance(per_decade, bool) or int(per_decade) != per_decade or per_decade < 1:
+        raise ValueError(f"per_decade must be an integer >= 1, got {per_decade!r}")
+    return np.geomspace(t_min, t_max, log_time_points(t_min, t_max, per_decade))
+
+
+def log_time_points(t_min: float, t_max: float, per_decade: int) -> int:
+    """Number of points of :func:`log_time_grid` (without making the grid)."""
+    return max(2, int(np.ceil(per_decade * np.log10(t_max / t_min) - 1e-9)) + 1)
 
 
 def equilibration_collisions(mass_ratio: float) -> float:
@@ -115,9 +129,9 @@ class TracerAccumulator:
     discard : int, default 0
         E: the first E collisions of every tracer are not counted (equilibration).
     msd_times : array of float, optional
-        Times since each tracer's first counted collision, in simulation time
-        units, at which ⟨R²(t)⟩ and ⟨N(t)⟩ are measured (see
-        :func:`log_time_grid`).  Default None: off.
+        Physical times since the time origin (:meth:`set_time_origin`), in the clock of
+        the rows given to :meth:`accumulate_timed`, at which ⟨R²(t)⟩ and ⟨N(t)⟩ are
+        measured (see :func:`log_time_grid`).  Default None: off.
     free_path_bins, free_time_bins : array of float, optional
         Histogram edges (default :func:`default_bins`).
 
@@ -149,7 +163,7 @@ class TracerAccumulator:
             if (times.ndim != 1 or times.size == 0 or not np.all(np.isfinite(times))
                     or times[0] <= 0 or np.any(np.diff(times) <= 0)):
                 raise ValueError(f"msd_times must be strictly increasing positive finite times "
-                                 f"(simulation units), got {msd_times!r}")
+                                 f"(physical time since the origin), got {msd_times!r}")
         self._opts = dict(
             n_tracers=n_tracers, max_lag=max_lag, msd_max_collisions=msd_max_collisions,
             discard=discard,
@@ -183,6 +197,8 @@ class TracerAccumulator:
         self._hot[:, R.H_LAST] = -np.inf
         self._hoti = self._hot.view(np.int64)
         self._latest[:] = -np.inf                # last time per tracer (the chunk check's copy)
+        self._clock_last[:] = np.inf             # no timed row before the origin is set
+        self._origin_set = False
 
     def _state_arrays(self):
         return [getattr(self, name) for name in _STATE_ARRAYS]
@@ -241,13 +257,99 @@ class TracerAccumulator:
             raise AssertionError("check_rows refused a chunk that validate_chunk accepts")
         g = self._grids
         fold.fold_rows(ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post, self._opts["discard"],
-                    self._hot, self._hoti, self._ring, self._origin_pos, self._lag_sums,
+                    self._hot, self._hoti, self._ring, self._lag_sums,
                     g["msd_grid"], self._window_sums,
                     g["path_edges"], *self._layouts[0], self._path_hist,
-                    g["time_edges"], *self._layouts[1], self._time_hist,
-                    g["time_grid"], self._time_r2, self._time_n)
+                    g["time_edges"], *self._layouts[1], self._time_hist)
         self._cache = None
         return self
+
+    # ------------------------------------------------------ MSD in time
+    def set_time_origin(self, position, time=0.0):
+        """Start ⟨R²(t)⟩ and ⟨N(t)⟩: every tracer's position (n_tracers, 3) at physical time
+        ``time`` (a float, or one per tracer), between collisions; returns self.
+
+        R(t) = r(time + t) - r(time) for the grid times t of ``msd_times``; N(t) counts the
+        rows given to :meth:`accumulate_timed` in (time, time + t].  Once per accumulator.
+        """
+        self._check_timed("set_time_origin")
+        if self._origin_set:
+            raise ValueError("set_time_origin was called already: one origin per accumulator")
+        pos, t = self._tracer_snapshot("set_time_origin", position, time)
+        self._clock_origin[:] = t
+        self._clock_origin_pos[:] = pos
+        self._clock_last_pos[:] = pos
+        self._clock_last[:] = 0.0
+        self._origin_set = True
+        self._cache = None
+        return self
+
+    def accumulate_timed(self, events, physical_time):
+        """Fold collision rows into ⟨R²(t)⟩ and ⟨N(t)⟩ only; returns self.
+
+        ``physical_time`` (n,): the physical time of every row, in the clock of the
+        origin (the rows' own ``time`` may be another clock, e.g. DSMC's thermostat frame).
+        Of the rows only tracer, position and this time are used; the collisional
+        estimators do not see them (:meth:`accumulate` feeds those).  Rows of one tracer in
+        time order, none before the origin; a malformed chunk raises ValueError and leaves
+        the accumulator unchanged.
+        """
+        self._check_timed("accumulate_timed")
+        if not self._origin_set:
+            raise ValueError("accumulate_timed needs the time origin first (set_time_origin)")
+        ev = _as_events(events)
+        tphys = np.ascontiguousarray(physical_time, dtype=np.float64)
+        if tphys.shape != (len(ev),):
+            raise ValueError(f"physical_time must have shape ({len(ev)},), got {tphys.shape}")
+        self._fold_waypoints(ev.tracer, tphys, ev.position, True)
+        return self
+
+    def observe_positions(self, position, time):
+        """Every tracer's position (n_tracers, 3) at physical time ``time`` (between
+        collisions, after every row given so far): samples the grid times up to ``time``
+        (the end of a run: no grid time it reached is left out); returns self."""
+        self._check_timed("observe_positions")
+        if not self._origin_set:
+            raise ValueError("observe_positions needs the time origin first (set_time_origin)")
+        pos, t = self._tracer_snapshot("observe_positions", position, time)
+        self._fold_waypoints(np.arange(self._opts["n_tracers"], dtype=np.int64),
+                             np.ascontiguousarray(np.broadcast_to(t, (pos.shape[0],))), pos,
+                             False)
+        return self
+
+    def _check_timed(self, what):
+        if not self._live:
+            raise ValueError(f"{what}: this accumulator holds finished sums only")
+        if self._grids["time_grid"].size == 0:
+            raise ValueError(f"{what}: no time grid (make the accumulator with msd_times=)")
+
+    def _tracer_snapshot(self, what, position, time):
+        nt = self._opts["n_tracers"]
+        pos = np.ascontiguousarray(position, dtype=np.float64)
+        if pos.shape != (nt, 3) or not np.all(np.isfinite(pos)):
+            raise ValueError(f"{what}: position must be finite, of shape ({nt}, 3); got shape "
+                             f"{pos.shape}")
+        t = np.asarray(time, dtype=np.float64)
+        if t.shape not in ((), (nt,)) or not np.all(np.isfinite(t)):
+            raise ValueError(f"{what}: time must be a finite float or {nt} of them")
+        return pos, t
+
+    def _fold_waypoints(self, tracer, tphys, position, collision):
+        row, code = clock.check_waypoints(tracer, tphys, position, self._opts["n_tracers"],
+                                          self._clock_origin, self._clock_last)
+        if row != clock.OK:
+            k = int(tracer[row])
+            why = {1: f"tracer index {k} out of range [0, {self._opts['n_tracers']})",
+                   2: f"physical time is not finite ({tphys[row]})",
+                   3: f"position is not finite ({position[row]})",
+                   4: (f"physical time {tphys[row]} is before the origin or the previous row "
+                       f"of tracer {k}")}[code]
+            raise ValueError(f"invalid timed rows, row {row}: {why}")
+        clock.fold_waypoints(tracer, tphys, position, collision, self._clock_origin,
+                             self._clock_origin_pos, self._clock_last, self._clock_last_pos,
+                             self._clock_n, self._clock_next, self._grids["time_grid"],
+                             self._time_r2, self._time_n)
+        self._cache = None
 
     def _validate(self, ev):
         code, row = checks.validate_chunk(ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post,
@@ -342,6 +444,12 @@ class TracerAccumulator:
         kmax = self._opts["max_lag"]
         grid = self._grids["msd_grid"]
         gt = self._grids["time_grid"].size
+        if gt:
+            passed = self._clock_next[sel][:, None] > np.arange(gt)[None, :]
+            n_t = self._time_n[sel]
+        else:
+            passed = np.zeros((sel.size, 0), dtype=bool)
+            n_t = np.zeros((sel.size, 0), dtype=np.int64)
         return dict(
             tracers=np.int64(np.count_nonzero(counted)),
             n_collisions=np.int64(counted.sum()),
@@ -354,10 +462,10 @@ class TracerAccumulator:
             sums=np.ascontiguousarray(self._hot[sel, R.H_SUMS:R.H_SUMS + R.N_SUMS]).sum(axis=0),
             path_hist=self._path_hist.copy(),
             time_hist=self._time_hist.copy(),
-            time_r2=self._time_r2[sel].sum(axis=0),
-            time_n=self._time_n[sel].sum(axis=0),
-            time_counts=(self._hoti[sel, R.H_NEXT][:, None] > np.arange(gt)[None, :]).sum(axis=0)
-            .astype(np.int64),
+            time_r2=self._time_r2[sel].sum(axis=0) if gt else np.zeros(0),
+            time_n=n_t.sum(axis=0),
+            time_n2=(n_t * n_t).sum(axis=0),
+            time_counts=passed.sum(axis=0).astype(np.int64),
             **self._grids,
         )
 
@@ -473,12 +581,13 @@ class TracerAccumulator:
 
     @property
     def msd_time(self):
-        """(t_grid, <R^2(t)>, <N(t)>, samples) since each tracer's first counted collision.
+        """(t_grid, <R^2(t)>, <N(t)>, samples): R(t) = r(t) - r(0) from the time origin.
 
-        The position at grid time t is interpolated linearly between the tracer's
-        consecutive collision positions in the events' ``time`` clock: exact when the
-        velocity is constant between collisions in that clock (EDMD, or DSMC in scaled
-        time without drift of the free flight), an approximation otherwise.
+        The position at grid time t is interpolated linearly in physical time between the
+        tracer's waypoints around t (origin, collisions, observed positions): exact, since
+        a flight is straight at constant velocity in physical time.  ``samples``: tracers
+        whose waypoints have passed t (all of them after an :meth:`observe_positions` at
+        or beyond t).
         """
         T = self.totals()
         return (self.msd_times, self.estimate("msd_time"), self.estimate("collisions_time"),
@@ -518,7 +627,9 @@ class TracerAccumulator:
             perseverance=self.perseverance,
             mean_square_speed_pre=self.estimate("mean_square_speed_pre"),
             mean_square_speed_post=self.estimate("mean_square_speed_post"),
-            msd_time_grid=t_grid, msd_time=r2t, collisions_time=nt, msd_time_counts=ct,
+            msd_time_grid=t_grid, msd_time=r2t, collisions_time=nt,
+            collisions_time_variance=self.estimate("collisions_time_variance"),
+            msd_time_counts=ct,
             free_path_bins=self.free_path_bins, free_path_hist=T["path_hist"],
             free_time_bins=self.free_time_bins, free_time_hist=T["time_hist"],
         )
@@ -562,12 +673,17 @@ class TracerAccumulator:
 def _state_shapes(nt, k, n_max, g, gt, n_path_edges, n_time_edges) -> dict:
     """(shape, dtype) of every array of a live accumulator's state, by attribute name."""
     cap = max(k, n_max) + pairs.SUPERBLOCK
+    nc = nt if gt else 0
     f8, i8 = np.float64, np.int64
     return {"_hot": ((nt, R.H_COLUMNS), f8), "_latest": ((nt,), f8),
-            "_origin_pos": ((nt, 3), f8), "_ring": ((nt, cap, 3), f8),
+            "_ring": ((nt, cap, 3), f8),
             "_lag_sums": ((nt, k), f8), "_window_sums": ((nt, g), f8),
             "_path_hist": ((n_path_edges + 1,), i8), "_time_hist": ((n_time_edges + 1,), i8),
-            "_time_r2": ((nt, gt), f8), "_time_n": ((nt, gt), i8)}
+            # the MSD in time (no per-tracer state when the grid is empty)
+            "_clock_origin": ((nc,), f8), "_clock_origin_pos": ((nc, 3), f8),
+            "_clock_last": ((nc,), f8), "_clock_last_pos": ((nc, 3), f8),
+            "_clock_n": ((nc,), i8), "_clock_next": ((nc,), i8),
+            "_time_r2": ((nc, gt), f8), "_time_n": ((nc, gt), i8)}
 
 
 _STATE_ARRAYS = tuple(_state_shapes(1, 1, 1, 1, 1, 2, 2))

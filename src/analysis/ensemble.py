@@ -129,7 +129,7 @@ class ReplicaEnsemble:
             out["msd_per_collision"], out["msd_per_collision_se"], self.replicas)
         if T["time_grid"].size:
             out["msd_time_grid"] = T["time_grid"]
-            for name in ("msd_time", "collisions_time"):
+            for name in ("msd_time", "collisions_time", "collisions_time_variance"):
                 v, e = self.estimate(name)
                 out[name], out[name + "_se"] = v, e
             out["msd_time_counts"] = T["time_counts"]

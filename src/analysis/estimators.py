@@ -202,13 +202,19 @@ def mean_square_speed_post(T):
 
 
 def msd_time(T):
-    """<R^2(t)> since the first counted collision, on the time grid."""
+    """<R^2(t)>, R(t) = r(t) - r(0) from the time origin, on the time grid."""
     return _div(T["time_r2"], T["time_counts"])
 
 
 def collisions_time(T):
-    """<N(t)>: counted collisions after the origin up to time t, on the time grid."""
+    """<N(t)>: collisions in (0, t] after the time origin, on the time grid."""
     return _div(T["time_n"], T["time_counts"])
+
+
+def collisions_time_variance(T):
+    """Var N(t) = <N(t)^2> - <N(t)>^2 over tracers, on the time grid (the spread of the
+    number of collisions that N = s0(t), Eq. x, neglects)."""
+    return _div(T["time_n2"], T["time_counts"]) - _div(T["time_n"], T["time_counts"]) ** 2
 
 
 def _density(hist, edges):
@@ -233,6 +239,7 @@ ESTIMATORS = {f.__name__: f for f in (
     series_tail, series_remainder, msd_window, msd_series, mean_free_time, mean_square_free_time,
     mean_cos_theta, mean_persistence_ratio, velocity_ratio, mean_velocity_ratio, perseverance,
     mean_square_speed_pre, mean_square_speed_post, msd_time, collisions_time,
+    collisions_time_variance,
     free_path_density, free_time_density,
 )}
 

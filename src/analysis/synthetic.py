@@ -14,7 +14,7 @@ import numpy as np
 
 from .events import CollisionEvents
 
-__all__ = ["walk_events", "smoluchowski_walk", "persistent_walk"]
+__all__ = ["walk_events", "smoluchowski_walk", "persistent_walk", "timed_persistent_walk"]
 
 
 def _turn(u, cos_t, phi):
@@ -67,3 +67,45 @@ def persistent_walk(rng, n_tracers, n_steps, mean_path, mu):
     cosines = rng.uniform(2 * mu - 1, 1.0, (n_tracers, n_steps + 1))
     return walk_events(rng, n_tracers, n_steps, rng.exponential(mean_path, shape), cosines,
                        np.ones(shape))
+
+
+def timed_persistent_walk(rng, n_tracers, t_end, rate, mu, speed=1.0):
+    """A walk in physical time from an origin t = 0 to ``t_end``: Poisson collisions at a
+    constant ``rate``, constant ``speed``, cos(turn) uniform on [2 mu - 1, 1] (mean mu).
+
+    Returns (origin_positions (nt, 3), events, physical_time (n,), end_positions (nt, 3)):
+    what :meth:`TracerAccumulator.set_time_origin`, ``accumulate_timed`` and
+    ``observe_positions`` take.  The events' ``time`` is the physical time too.  Exact:
+    N(t) is Poisson(rate t) and <v(0).v(t)> = speed^2 exp(-g t), g = rate (1 - mu), so
+    <R^2(t)> = 2 speed^2 (g t - 1 + exp(-g t)) / g^2.
+    """
+    nt = n_tracers
+    origin = rng.uniform(-10, 10, size=(nt, 3))
+    v = rng.normal(size=(nt, 3))
+    u = v / np.linalg.norm(v, axis=1)[:, None]
+    pos = origin.copy()
+    clock = np.zeros(nt)
+    rows = []
+    alive = np.ones(nt, dtype=bool)
+    while alive.any():
+        k = np.flatnonzero(alive)
+        t_next = clock[k] + rng.exponential(1.0 / rate, k.size)
+        hit = t_next <= t_end
+        k, t_next = k[hit], t_next[hit]
+        alive[:] = False
+        alive[k] = True
+        if not k.size:
+            break
+        p = pos[k] + speed * (t_next - clock[k])[:, None] * u[k]
+        cos_t = rng.uniform(2 * mu - 1, 1.0, k.size)
+        new = _turn(u[k], cos_t, rng.uniform(0, 2 * np.pi, k.size))
+        rows.append((k, t_next, p, speed * u[k], speed * new))
+        pos[k], clock[k], u[k] = p, t_next, new
+    end = pos + speed * (t_end - clock)[:, None] * u
+    if not rows:
+        return origin, CollisionEvents.empty(0), np.zeros(0), end
+    tracer, time, p, v_pre, v_post = (np.concatenate([r[i] for r in rows]) for i in range(5))
+    order = np.argsort(time, kind="stable")
+    ev = CollisionEvents(tracer[order].astype(np.int64), time[order], p[order], v_pre[order],
+                         v_post[order])
+    return origin, ev, ev.time.copy(), end
