@@ -102,12 +102,14 @@ def _tracer_collision(v_tracer, v_gas, mu_1pa0, lam, w, rng):
     ev_pos = np.zeros((1, 3))
     ev_pre = np.zeros((1, 3))
     ev_post = np.zeros((1, 3))
+    ev_clock = np.zeros(1)
     g = v_tracer - v_gas
     gn = math.sqrt((g ** 2).sum())
     ex, ey, ez, _ = K._unit_vector(st)
     s, st = K._tracer_collide(0, g[0], g[1], g[2], gn, tu, ts, tpos, tw, lam, w, 7.0, mu_1pa0, st,
-                              True, 0, ev_t, ev_time, ev_pos, ev_pre, ev_post, 1.0)
-    return np.array([ex, ey, ez]), ev_pos[0], ev_pre[0], ev_post[0], tu[0] * lam, s * lam
+                              True, 0, ev_t, ev_time, ev_pos, ev_pre, ev_post, 1.0, ev_clock)
+    return (np.array([ex, ey, ez]), ev_pos[0], ev_pre[0], ev_post[0], tu[0] * lam, s * lam,
+            ev_clock[0])
 
 
 @pytest.mark.parametrize("alpha0, mass_ratio, lam", [(1.0, 1.0, 1.0), (0.6, 2.5, 3.0), (0.3, 0.2, 1e-3)])
@@ -115,8 +117,8 @@ def test_tracer_collision_is_eq_a1(alpha0, mass_ratio, lam):
     v1 = np.array([0.8, -0.1, 0.4])
     v = np.array([-0.3, 0.9, -0.6])
     mu = 1 / (1 + mass_ratio)
-    e, pos, pre, post, stored, speed = _tracer_collision(v1, v, mu * (1 + alpha0), lam, 2.25,
-                                                         K.seed_rng(5))
+    e, pos, pre, post, stored, speed, clock = _tracer_collision(v1, v, mu * (1 + alpha0), lam,
+                                                                2.25, K.seed_rng(5))
     g = v1 - v
     ghat = g / np.linalg.norm(g)
     sigma = (ghat - e) / np.linalg.norm(ghat - e)
@@ -127,6 +129,7 @@ def test_tracer_collision_is_eq_a1(alpha0, mass_ratio, lam):
     assert speed == pytest.approx(np.linalg.norm(v2), rel=1e-12)
     # the tracer moved with its stored (epoch-unit) velocity v1/lam over dW = 2.25 - 0.25
     assert np.allclose(pos, np.array([1.0, 2.0, 3.0]) + v1 / lam * 2.0, rtol=1e-13)
+    assert clock == 2.25   # the event's physical (epoch-unit) time
 
 
 # ------------------------------------------------------------ the process
@@ -407,14 +410,15 @@ def test_kernel_arguments_follow_the_kernel_signatures():
     p = DSMCParameters(alpha=0.8, alpha0=0.7, gas_particles=200, tracers=10)
     st = DSMCSimulation(p, 1).state
     ev = CollisionEvents.empty(8)
+    clock = np.zeros(8)
     want = dict(gv=st.gas_velocity, gs=st.gas_speed, tu=st.tracer_velocity, ts=st.tracer_speed,
                 tpos=st.tracer_position, tw=st.tracer_clock, fs=st.fs, ic=st.ic, rng=st.rng,
                 params=st.params, tact=st.tracer_active, tcnt=st.tracer_count,
                 tfrz=st.tracer_frozen_velocity, step=0.25, max_events=5, max_gas=6, emit=True,
                 ev_tracer=ev.tracer, ev_time=ev.time, ev_pos=ev.position, ev_vpre=ev.v_pre,
-                ev_vpost=ev.v_post)
-    for kernel, args in ((K.advance, K.advance_arguments(st, ev, 5, 6, True)),
-                         (K.advance_blocked, K.advance_arguments(st, ev, 5, 6, True, 0.25)),
+                ev_vpost=ev.v_post, ev_clock=clock)
+    for kernel, args in ((K.advance, K.advance_arguments(st, ev, 5, 6, True, clock=clock)),
+                         (K.advance_blocked, K.advance_arguments(st, ev, 5, 6, True, 0.25, clock)),
                          (K.rescale, K.rescale_arguments(st))):
         assert list(args) == list(inspect.signature(kernel.py_func).parameters)
         for name, value in args.items():
@@ -449,7 +453,7 @@ def test_advance_stops_at_the_first_of_its_limits():
 
 def test_memory_estimate_is_the_bytes_of_a_replicas_arrays():
     for kw in (dict(), dict(tracers=300, max_lag=30, msd_max_collisions=70, dt=0.2),
-               dict(chunk_events=2048, gas_particles=5000)):
+               dict(chunk_events=2048, gas_particles=5000, msd_times=(0.1, 1.0, 10.0))):
         p = DSMCParameters(alpha=0.8, alpha0=0.8, **dict(dict(gas_particles=1000, tracers=100),
                                                            **kw))
         sim = DSMCSimulation(p, 1)
@@ -458,10 +462,11 @@ def test_memory_estimate_is_the_bytes_of_a_replicas_arrays():
         for a in (st.gas_velocity, st.gas_speed, st.tracer_velocity, st.tracer_speed,
                   st.tracer_position, st.tracer_clock, st.fs, st.ic, st.rng, st.params,
                   st.tracer_active, st.tracer_count, st.tracer_frozen_velocity, buf.tracer,
-                  buf.time, buf.position, buf.v_pre, buf.v_post):
+                  buf.time, buf.position, buf.v_pre, buf.v_post, sim._clock):
             whole = a.base if isinstance(a.base, np.ndarray) else a   # rows hold views
             arrays[id(whole)] = whole.nbytes
-        acc = TracerAccumulator(p.tracers, p.max_lag, p.msd_max_collisions)
+        acc = TracerAccumulator(p.tracers, p.max_lag, p.msd_max_collisions,
+                                msd_times=p.msd_times)
         assert memory_estimate(p) == sum(arrays.values()) + acc.memory_bytes, kw
 
 

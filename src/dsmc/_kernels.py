@@ -254,8 +254,9 @@ def _tracer_candidate(gv, gs, tu, ts, tact, n_gas, n_act, lam, bound, st):
 
 @_kernel
 def _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w, time, mu_1pa0, st,
-                    emit, n_ev, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost, vfactor):
-    """Move tracer k to the contact point (exact time), apply Eq. (a1), record the event.
+                    emit, n_ev, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost, vfactor, ev_clock):
+    """Move tracer k to the contact point (exact time), apply Eq. (a1), record the event
+    (with its physical time ``w``, epoch units, in ``ev_clock``).
 
     Returns (new stored speed, rng state).
     """
@@ -275,6 +276,7 @@ def _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w, time, mu_1pa0, 
     if emit:
         ev_tracer[n_ev] = k
         ev_time[n_ev] = time
+        ev_clock[n_ev] = w
         ev_pos[n_ev, 0] = tpos[k, 0]
         ev_pos[n_ev, 1] = tpos[k, 1]
         ev_pos[n_ev, 2] = tpos[k, 2]
@@ -382,7 +384,7 @@ def rescale(gv, gs, tu, ts, tpos, tw, fs, ic, tact):
 
 @_kernel
 def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, tfrz,
-            max_events, max_gas, emit, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost):
+            max_events, max_gas, emit, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost, ev_clock):
     """Exact merged-stream simulation until ``max_events`` tracer collisions, ``max_gas``
     gas ones, or no active tracer is left.
 
@@ -504,7 +506,7 @@ def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, tfrz,
                 k = tact[slot]
                 s, st = _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w, time,
                                         mu_1pa0, st, emit, n_ev, ev_tracer, ev_time, ev_pos,
-                                        ev_vpre, ev_vpost, 1.0 / time_factor)
+                                        ev_vpre, ev_vpost, 1.0 / time_factor, ev_clock)
                 n_ev += 1
                 changed = s > umax
                 if changed:
@@ -545,7 +547,8 @@ def advance(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, tfrz,
 
 @_kernel
 def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, tfrz, step,
-                    max_events, max_gas, emit, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost):
+                    max_events, max_gas, emit, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost,
+                    ev_clock):
     """Time-stepped variant (for the convergence study only): steps of ``step`` (current units).
 
     In each step the gas candidates of the step are applied as a block first;
@@ -625,7 +628,7 @@ def advance_blocked(gv, gs, tu, ts, tpos, tw, fs, ic, rng, params, tact, tcnt, t
             s, st = _tracer_collide(k, gx, gy, gz, gn, tu, ts, tpos, tw, lam, w0 + elapsed * lam,
                                     t_ev, mu_1pa0, st,
                                     emit, n_ev, ev_tracer, ev_time, ev_pos, ev_vpre, ev_vpost,
-                                    vfactor)
+                                    vfactor, ev_clock)
             n_ev += 1
             ic[I_TR] += 1
             if s > umax:
@@ -677,17 +680,18 @@ def _state_arguments(state) -> dict:
                 tfrz=state.tracer_frozen_velocity)
 
 
-def advance_arguments(state, events, max_events, max_gas, emit, step=None) -> dict:
+def advance_arguments(state, events, max_events, max_gas, emit, step=None, clock=None) -> dict:
     """The arguments of :func:`advance` (``step`` None) or :func:`advance_blocked` (``step``:
     its time step, in kernel time units) by parameter name, in the kernel's order: call
     ``kernel(*args.values())``.  ``state`` is a :class:`dsmc.simulation.DSMCState`,
-    ``events`` the :class:`analysis.CollisionEvents` buffer the kernel writes."""
+    ``events`` the :class:`analysis.CollisionEvents` buffer the kernel writes, ``clock`` the
+    buffer of the events' physical times (epoch units, as ``F_W``)."""
     args = _state_arguments(state)
     if step is not None:
         args["step"] = step
     args.update(max_events=max_events, max_gas=max_gas, emit=emit, ev_tracer=events.tracer,
                 ev_time=events.time, ev_pos=events.position, ev_vpre=events.v_pre,
-                ev_vpost=events.v_post)
+                ev_vpost=events.v_post, ev_clock=clock)
     return args
 
 

@@ -53,6 +53,10 @@ class DSMCParameters:
         Events per kernel call (the buffer handed to the accumulator); None =
         DEFAULT_CHUNK_EVENTS (2^15): a buffer that stays in cache while the kernel
         fills it, against the accumulator's work per chunk.
+    msd_times : tuple of float or None
+        Physical HCS times t, in units of the gas's mean free time tau(0) = 1/nu(0) at the
+        time origin t = 0, at which <R^2(t)> and <N(t)> are measured (strictly increasing,
+        > 0; see :func:`analysis.log_time_grid`).  None (default): no time run.
 
     A point whose :func:`memory_estimate` exceeds the machine's memory
     (:func:`physical_memory`) is refused.
@@ -71,6 +75,7 @@ class DSMCParameters:
     discard: int = 0
     dt: float = 0.0
     chunk_events: int | None = None
+    msd_times: tuple | None = None
 
     def __post_init__(self):
         theory.check_point(self.alpha, self.alpha0, self.mass_ratio, self.size_ratio)
@@ -91,6 +96,13 @@ class DSMCParameters:
         if not (math.isfinite(self.dt) and self.dt >= 0):
             raise ValueError(f"dt (time step in mean free times; 0 = exact) must be >= 0; "
                              f"got {self.dt!r}")
+        if self.msd_times is not None:
+            times = np.asarray(self.msd_times, dtype=float)
+            if (times.ndim != 1 or times.size == 0 or not np.all(np.isfinite(times))
+                    or times[0] <= 0 or np.any(np.diff(times) <= 0)):
+                raise ValueError(f"msd_times must be strictly increasing positive finite times "
+                                 f"(units of tau(0)); got {self.msd_times!r}")
+            object.__setattr__(self, "msd_times", tuple(float(t) for t in times))
         _check_memory(self)
 
     @property
@@ -116,7 +128,12 @@ class DSMCParameters:
         return int(8 * self.tracers * max(1.0, self.size_ratio) ** 2 * self.dt * 2 + 1000)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        if d["msd_times"] is None:
+            del d["msd_times"]   # a run without the time run records what it did before
+        else:
+            d["msd_times"] = list(d["msd_times"])
+        return d
 
 
 def check_int(name, v, lo):
@@ -142,8 +159,10 @@ def memory_estimate(params: DSMCParameters) -> int:
     ev = CollisionEvents.empty(1)
     row = sum(a.nbytes for a in (ev.tracer, ev.time, ev.position, ev.v_pre, ev.v_post))
     scalars = 8 * (K.N_F + K.N_I + K.N_P + 1)
-    accumulator = TracerAccumulator.memory_estimate(p.tracers, p.max_lag, p.msd_max_collisions)
+    accumulator = TracerAccumulator.memory_estimate(p.tracers, p.max_lag, p.msd_max_collisions,
+                                                    msd_times=p.msd_times)
     rows = max(MIN_CHUNK_EVENTS, p.chunk) + p.buffer_headroom
+    row += 8   # the physical clock of every row
     return int(_gas_bytes(p) + _tracer_bytes(p) + scalars + rows * row + accumulator)
 
 
@@ -170,9 +189,15 @@ def _check_memory(p: DSMCParameters) -> None:
     if limit is None or need <= limit:
         return
     gas = _gas_bytes(p)
+    times = 0 if p.msd_times is None else (TracerAccumulator.memory_estimate(
+        p.tracers, p.max_lag, p.msd_max_collisions, msd_times=p.msd_times)
+        - TracerAccumulator.memory_estimate(p.tracers, p.max_lag, p.msd_max_collisions))
     if gas >= need - gas:
         what = f"gas_particles={p.gas_particles}"
         fix = "lower gas_particles"
+    elif times >= need - times:
+        what = f"msd_times ({len(p.msd_times)} times x {p.tracers} tracers)"
+        fix = "use fewer msd_times (points per decade) or fewer tracers"
     else:
         what = f"tracers={p.tracers}"
         fix = "lower tracers, max_lag or msd_max_collisions"

@@ -110,6 +110,7 @@ def summarise(params: DSMCParameters, results, *, seed, wall_seconds=None,
         tracer_collisions_requested = d["tracer_collisions"]
     total_coll = sum(s["gas_collisions"] + s["counted_tracer_collisions"]
                      + s["equilibration_gas_collisions"] + s["equilibration_tracer_collisions"]
+                     + s.get("msd_time_gas_collisions", 0) + s.get("msd_time_tracer_collisions", 0)
                      for s in scalars)
     core_seconds = sum(s["replica_wall_seconds"] for s in scalars)
     out = run_summary("dsmc", params, d, seed=seed,
@@ -118,9 +119,11 @@ def summarise(params: DSMCParameters, results, *, seed, wall_seconds=None,
     out["core_seconds"] = float(core_seconds)
     out["collisions_per_second"] = float(total_coll / core_seconds) if core_seconds > 0 else None
     out["gas_collisions_total"] = int(sum(s["gas_collisions"] + s["equilibration_gas_collisions"]
+                                          + s.get("msd_time_gas_collisions", 0)
                                           for s in scalars))
     out["tracer_collisions_total"] = int(sum(s["counted_tracer_collisions"]
                                              + s["equilibration_tracer_collisions"]
+                                             + s.get("msd_time_tracer_collisions", 0)
                                              for s in scalars))
     if theory is None:
         theory = point_summary(params.alpha, params.alpha0, params.mass_ratio, params.size_ratio)

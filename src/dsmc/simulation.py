@@ -28,6 +28,18 @@ Velocities reported in the events are the thermostat-frame (scaled)
 velocities v sqrt(T_ref/T(t)), T(t) the gas's instantaneous temperature, so
 their statistics are stationary.
 
+Physical time.  The kernels integrate the Poisson stream in the clock of the current
+(rescaled) velocities; every rescale multiplies all gas velocities by a factor lambda, and
+the product Lambda of all factors so far relates them to the physical ones, v_phys =
+v_current / Lambda, so a step dt of that clock is a physical time Lambda dt (rates are
+proportional to speeds).  The tracers move with their physical velocities on that physical
+clock (``F_W``, "epoch units"), and every event carries its physical time in it.
+:meth:`DSMCSimulation.start_physical_clock` sets t = 0 at the current state and measures t
+in units of the gas's mean free time tau(0) = 1/nu(0) at t = 0: t = nu_M f0 W, f0 =
+sqrt(T_current/T_ref) at t = 0; the physical temperature is T(t)/T(0) =
+(f(t)/(Lambda(t) f0))^2 with Lambda = 1 at t = 0 (docs/dsmc.md, "Physical time"; Haff's law
+in this clock is tested).
+
 Units (also written to every output file)
 -----------------------------------------
 m = sigma = 1; gas temperature held at T_ref = 1/2, so v_th = sqrt(2T/m) = 1;
@@ -248,6 +260,9 @@ class DSMCSimulation:
         self.state = initial_state(params, seed)
         self._chunk = int(buffer_events or params.chunk)
         self._buffer = CollisionEvents.empty(self._chunk + params.buffer_headroom)
+        self._clock = np.zeros(len(self._buffer))
+        self._clock_scale = None    # nu_M f0: epoch-unit physical time -> units of tau(0)
+        self._renormalisations = 0
 
     tracer_collisions = property(lambda self: self.state.tracer_collisions,
                                  doc="Tracer-gas collisions since the start (transients included).")
@@ -257,6 +272,57 @@ class DSMCSimulation:
                     doc="Thermostat-frame time since the start, in units of 1/nu_M.")
     active_tracers = property(lambda self: self.state.active_tracers,
                               doc="Tracers that have not reached the quota (all without one).")
+
+    def start_physical_clock(self) -> None:
+        """Physical time t = 0 now: :attr:`physical_time` counts from here in units of the gas's
+        mean free time tau(0) = 1/nu(0) at this moment (nu the Maxwellian collision frequency
+        of Eq. nut at the gas's temperature T(0) now).
+
+        Brings every tracer's position up to now and the tracer units to Lambda = 1 (no path
+        changes), so that the epoch clock starts at 0 and no tracer-unit renormalisation
+        (Lambda > 1e100) can happen before t ~ 1e100 t_zeta.
+        """
+        st = self.state
+        lam = st.fs[K.F_LAMBDA]
+        st.tracer_position[:] = self.tracer_positions()
+        st.tracer_velocity[:] *= lam
+        st.tracer_speed[:] *= lam
+        st.tracer_clock[:] = 0.0
+        st.fs[K.F_UMAX] *= lam
+        st.fs[K.F_W] = 0.0
+        st.fs[K.F_LAMBDA] = 1.0
+        self._f0 = math.sqrt(st.fs[K.F_E2] / st.fs[K.F_E2REF])
+        self._clock_scale = NU_MAXWELL * self._f0
+        self._renormalisations = int(st.ic[K.I_RENORM])
+
+    def tracer_positions(self) -> np.ndarray:
+        """Every tracer's unwrapped position now (ell), mid-flight: its position at its last
+        update plus its physical velocity times the physical time since (for active tracers;
+        a frozen one resumes from its last collision, see :meth:`DSMCState.set_quota`)."""
+        st = self.state
+        return st.tracer_position + st.tracer_velocity * (st.fs[K.F_W] - st.tracer_clock)[:, None]
+
+    @property
+    def physical_time(self) -> float:
+        """Physical HCS time since :meth:`start_physical_clock`, in units of tau(0)."""
+        self._check_clock()
+        return float(self.state.fs[K.F_W] * self._clock_scale)
+
+    @property
+    def physical_temperature(self) -> float:
+        """T(t)/T(0) of the gas at :attr:`physical_time` (Haff's law: 1/(1 + t/t_zeta)^2)."""
+        self._check_clock()
+        st = self.state
+        f = math.sqrt(st.fs[K.F_E2] / st.fs[K.F_E2REF])
+        return float((f / (st.fs[K.F_LAMBDA] * self._f0)) ** 2)
+
+    def _check_clock(self):
+        if self._clock_scale is None:
+            raise ValueError("the physical clock is not started (start_physical_clock)")
+        if int(self.state.ic[K.I_RENORM]) != self._renormalisations:  # pragma: no cover
+            # Lambda would have to grow by 1e100 after the start
+            raise RuntimeError("the tracer units were renormalised after the physical clock "
+                               "started: its times are no longer valid")
 
     def set_quota(self, quota: int) -> None:
         """Every tracer collects exactly ``quota`` more collisions, then stops (0: no limit);
@@ -282,7 +348,7 @@ class DSMCSimulation:
         st.fs[K.F_UMAX] = st.tracer_speed.max()
 
     def advance(self, *, tracer_collisions: int | None = None, gas_collisions: int | None = None,
-                gas_only: bool = False, on_events=None) -> int:
+                gas_only: bool = False, on_events=None, on_timed_events=None) -> int:
         """Run the stream until a total tracer or gas collision count, or until no tracer is active.
 
         Stops at the first of: ``tracer_collisions`` tracer collisions in total,
@@ -294,7 +360,9 @@ class DSMCSimulation:
         after a gas-only stretch).  ``on_events(chunk)`` receives every chunk of
         tracer collision events (a :class:`CollisionEvents` view of at most
         ``buffer_events`` rows, times in units of 1/nu_M; copy it to keep it); without
-        it no event is written.  Returns the tracer collisions done by this call.
+        it no event is written.  ``on_timed_events(chunk, physical_time)`` receives the same
+        chunks with every row's :attr:`physical_time` (units of tau(0); needs
+        :meth:`start_physical_clock`).  Returns the tracer collisions done by this call.
         """
         st = self.state
         big = 1 << 62
@@ -305,7 +373,9 @@ class DSMCSimulation:
         if tracer_collisions is None and gas_collisions is None and st.ic[K.I_QUOTA] == 0:
             raise ValueError("advance needs tracer_collisions=, gas_collisions= or a tracer "
                              "quota (set_quota)")
-        emit = on_events is not None
+        emit = on_events is not None or on_timed_events is not None
+        if on_timed_events is not None:
+            self._check_clock()
         buf = self._buffer
         step = self.params.dt * TAU_MAXWELL if self.params.dt > 0 else None
         kernel = K.advance if step is None else K.advance_blocked
@@ -318,7 +388,7 @@ class DSMCSimulation:
                    and st.active_tracers > 0):
                 max_gas = big if gas_collisions is None else gstop - st.gas_collisions
                 args = K.advance_arguments(st, buf, min(self._chunk, tstop - st.tracer_collisions),
-                                           max_gas, emit, step)
+                                           max_gas, emit, step, self._clock)
                 k = kernel(*args.values())
                 if k > len(buf):  # pragma: no cover - guarded by the headroom
                     raise RuntimeError("event buffer overflow in the blocked DSMC variant")
@@ -326,7 +396,11 @@ class DSMCSimulation:
                 if emit and k:
                     ev = buf.head(k)
                     ev.time[:] *= NU_MAXWELL
-                    on_events(ev)
+                    if on_events is not None:
+                        on_events(ev)
+                    if on_timed_events is not None:
+                        self._check_clock()
+                        on_timed_events(ev, self._clock[:k] * self._clock_scale)
         finally:
             st.params[K.P_TRACER_RATE] = tracer_rate
         return done
@@ -351,6 +425,12 @@ def expected_collisions(params: DSMCParameters, tracer_collisions: int) -> float
     quota_eq = max(1, math.ceil(p.tracer_equilibration_per_tracer))
     quota = tracer_collisions // p.tracers
     total = gas_eq
+    if p.msd_times is not None:
+        # the time run and its transient: no quota, all tracers collide until the end
+        timed = p.tracer_equilibration_per_tracer + float(theory.tracer_collisions(
+            p.msd_times[-1], p.alpha, p.alpha0, p.mass_ratio, p.size_ratio))
+        total += p.tracers * timed * (1.0 + per)
+        quota_eq = 1
     for q in (quota_eq, quota):
         # a tracer that has its quota is frozen: only the gas goes on while the last finish
         total += p.tracers * q * (1.0 + per * (1.0 + _stopping_overhead(q)))
@@ -386,7 +466,7 @@ def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress
     sim = DSMCSimulation(params, seed, buffer_events=chunk)
     state = sim.state
     opts = dict(max_lag=params.max_lag, msd_max_collisions=params.msd_max_collisions,
-                discard=params.discard)
+                discard=params.discard, msd_times=params.msd_times)
     opts.update(accumulator_options or {})
     acc = TracerAccumulator(params.tracers, **opts)
     reported = [0]
@@ -406,9 +486,13 @@ def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress
         gas_samples.append(state.moments(params.mass_ratio))
         report()
     sim.thermalize_tracers()
+    timed = {}
+    if params.msd_times is not None:
+        timed = _time_run(sim, acc, params, chunk, report)
     # transient 2: gas and tracers, the same number of collisions for every tracer
-    # (>= 1, so that every counted sequence starts at a collision, see set_quota)
-    sim.set_quota(max(1, int(math.ceil(params.tracer_equilibration_per_tracer))))
+    # (>= 1, so that every counted sequence starts at a collision, see set_quota; after
+    # the time run the tracers are at their HCS distributions already: 1)
+    sim.set_quota(1 if timed else max(1, int(math.ceil(params.tracer_equilibration_per_tracer))))
     while sim.active_tracers > 0:
         sim.advance(tracer_collisions=sim.tracer_collisions + chunk)
         report()
@@ -467,8 +551,9 @@ def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress
         "gas_collisions": int(d_gas),
         "counted_tracer_collisions": int(d_tr),
         "collisions_per_tracer": int(quota),
-        "equilibration_gas_collisions": int(gas0),
-        "equilibration_tracer_collisions": int(tr0),
+        "equilibration_gas_collisions": int(gas0 - timed.get("msd_time_gas_collisions", 0)),
+        "equilibration_tracer_collisions": int(tr0
+                                               - timed.get("msd_time_tracer_collisions", 0)),
         "elapsed_time": elapsed,
         "gas_acceptance": float(dc[K.I_GAS] / max(1, dc[K.I_CAND_GAS])),
         "tracer_acceptance": float(dc[K.I_TR] / max(1, dc[K.I_CAND_TR])),
@@ -479,7 +564,48 @@ def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress
         "replica_collisions_per_second": float((sim.gas_collisions + sim.tracer_collisions)
                                                / wall),
     }
-    return ReplicaResult(acc, scalars)
+    series = {}
+    if timed:
+        series = {k: timed.pop(k) for k in ("haff_time", "haff_temperature")}
+        scalars.update(timed)
+    return ReplicaResult(acc, scalars, series)
+
+
+def _time_run(sim, acc, params, chunk, report) -> dict:
+    """The time run: tracers and gas at their HCS distributions, every tracer mid-flight at
+    t = 0; R(t) and N(t) of every tracer until t >= msd_times[-1] (units of tau(0)).
+
+    The transient before it runs by total count without a quota (E collisions per tracer
+    on average, E = the tracer transient), so that at t = 0 the flights in progress are
+    those of the stationary state (not all starting at a collision).  Returns the run's
+    scalars and the (t, T(t)/T(0)) samples of the gas taken after every chunk.
+    """
+    sim.set_quota(0)
+    n_eq = int(math.ceil(params.tracer_equilibration_per_tracer * params.tracers))
+    stop = sim.tracer_collisions + n_eq
+    while sim.tracer_collisions < stop:
+        sim.advance(tracer_collisions=min(stop, sim.tracer_collisions + chunk))
+        report()
+    a2, ratio, _ = sim.state.moments(params.mass_ratio)
+    g0, t0 = sim.gas_collisions, sim.tracer_collisions
+    sim.start_physical_clock()
+    acc.set_time_origin(sim.tracer_positions(), 0.0)
+    t_end = params.msd_times[-1]
+    times, temps = [0.0], [1.0]
+    while sim.physical_time < t_end:
+        sim.advance(tracer_collisions=sim.tracer_collisions + chunk,
+                    on_timed_events=acc.accumulate_timed)
+        times.append(sim.physical_time)
+        temps.append(sim.physical_temperature)
+        report()
+    acc.observe_positions(sim.tracer_positions(), sim.physical_time)
+    return {"msd_time_origin_temperature_ratio": float(ratio),
+            "msd_time_origin_a2": float(a2),
+            "msd_time_end": float(sim.physical_time),
+            "msd_time_end_temperature": float(sim.physical_temperature),
+            "msd_time_gas_collisions": int(sim.gas_collisions - g0),
+            "msd_time_tracer_collisions": int(sim.tracer_collisions - t0),
+            "haff_time": np.array(times), "haff_temperature": np.array(temps)}
 
 
 def compile_kernels() -> float:
