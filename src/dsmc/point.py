@@ -11,6 +11,7 @@ imports nothing from ``hcs_tracer``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -29,6 +30,10 @@ __all__ = ["point_parameters", "plan", "ReplicaTask", "counted_collisions", "sum
 # Largest number of tracers per replica chosen automatically: with K = 192 and N_max = 256
 # a replica then needs ~0.6 GB (memory_estimate; the accumulator holds ~11 kB per tracer).
 MAX_AUTO_TRACERS = 50_000
+# With msd_times the MSD window reaches MSD_TIME_WINDOW_PERSISTENCE n~ (n~ = -1/ln Omega, the
+# persistence collisions, Eq. tilden) by default, up to MSD_TIME_MAX_WINDOW collisions.
+MSD_TIME_WINDOW_PERSISTENCE = 4
+MSD_TIME_MAX_WINDOW = 1024
 DSMC_LAG_TOLERANCE = 10.0 ** -7.5   # (1e-5)^1.5: Omega^(K-1) < 1e-5 with K - 1 made 1.5x longer
 
 
@@ -47,6 +52,9 @@ def plan(params: DSMCParameters, tracer_collisions: int, replicas: int, *,
     must have more than K (and more than the largest MSD window) of them.
     Automatic tracers: ~2 max(K, N_max) counted collisions per tracer (so every
     lag and window has many samples from every tracer), at most MAX_AUTO_TRACERS.
+    With ``msd_times`` the time run takes ~s0(T_MAX) more collisions per tracer (Eq. s0t):
+    automatic tracers leave ~2 s0(T_MAX) per tracer to the budget too, and a budget of
+    fewer than s0(T_MAX) per tracer is refused (the time run would cost more than it).
     """
     if isinstance(replicas, bool) or not isinstance(replicas, (int, np.integer)) or replicas < 1:
         raise ValueError(f"replicas must be an integer >= 1; got {replicas!r}")
@@ -55,8 +63,9 @@ def plan(params: DSMCParameters, tracer_collisions: int, replicas: int, *,
         raise ValueError(f"tracer_collisions must be a positive integer; got {tracer_collisions!r}")
     per = tracer_collisions // replicas
     span = max(params.max_lag, params.msd_max_collisions) + 1 + params.discard
+    timed = 0.0 if params.msd_times is None else time_run_collisions(params)
     if not tracers_given:
-        n = int(min(MAX_AUTO_TRACERS, max(1, per // (2 * span))))
+        n = int(min(MAX_AUTO_TRACERS, max(1, per // (2 * max(span, timed)))))
         params = replace(params, tracers=n)
     need = params.tracers * span * replicas
     if tracer_collisions < need:
@@ -67,7 +76,37 @@ def plan(params: DSMCParameters, tracer_collisions: int, replicas: int, *,
             f"tracer needs > {span - 1} counted "
             f"collisions, i.e. tracer_collisions >= {need}; raise --tracer-collisions or lower "
             f"--max-lag / --tracers / --replicas")
+    quota = per // params.tracers
+    if timed > quota:
+        raise ValueError(
+            f"msd_times: T_MAX = {params.msd_times[-1]:.4g} tau(0) takes about "
+            f"s0(T_MAX) = {timed:.4g} collisions per tracer (Eq. s0t), more than the "
+            f"{quota} per tracer that tracer_collisions={tracer_collisions} gives with "
+            f"{replicas} replicas x {params.tracers} tracers; this budget reaches "
+            f"t ~ {reachable_time(params, quota):.3g} tau(0): raise --tracer-collisions, "
+            f"lower --tracers or T_MAX")
     return params
+
+
+def time_run_collisions(params: DSMCParameters) -> float:
+    """Mean collisions per tracer of the time run to msd_times[-1]: s0(t) = (t_zeta/tau0(0))
+    ln(1 + t/t_zeta) (Eq. s0t; t/tau0(0) for alpha = 1)."""
+    p = params
+    return float(theory.tracer_collisions(p.msd_times[-1], p.alpha, p.alpha0, p.mass_ratio,
+                                          p.size_ratio))
+
+
+def reachable_time(params: DSMCParameters, collisions: float) -> float:
+    """The time t (units of tau(0)) with s0(t) = ``collisions`` (Eq. s0t inverted):
+    t_zeta expm1(N tau0(0)/t_zeta), N tau0(0) for alpha = 1.  It grows exponentially with the
+    budget in the HCS: the collisions grow only like ln t."""
+    p = params
+    tau0 = 1.0 / float(theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio))
+    t_zeta = float(theory.cooling_time(p.alpha))
+    if not math.isfinite(t_zeta):
+        return collisions * tau0
+    x = collisions * tau0 / t_zeta
+    return t_zeta * math.expm1(x) if x < 700 else math.inf
 
 
 class ReplicaTask:
@@ -137,7 +176,8 @@ def point_parameters(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_co
 
     ``options`` are DSMCParameters fields (gas_particles, tracers, max_lag, ...;
     None = default); max_lag defaults to :func:`default_max_lag`,
-    msd_max_collisions to 2 K (at most 256), tracers to an automatic choice
+    msd_max_collisions to 2 K (at most 256; with ``msd_times`` at least 4 n~, at most 1024,
+    so that <R_N^2> reaches several persistence collisions), tracers to an automatic choice
     (see :func:`plan`).  Raises ValueError naming the parameter.
     """
     options = {k: v for k, v in options.items() if v is not None}
@@ -148,5 +188,11 @@ def point_parameters(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, tracer_co
         options["max_lag"] = default_max_lag(alpha, alpha0, mass_ratio, size_ratio)
     if "msd_max_collisions" not in options:
         options["msd_max_collisions"] = int(min(256, 2 * options["max_lag"]))
+        if options.get("msd_times") is not None:
+            n_tilde = float(theory.persistence_collisions(
+                theory.perseverance(alpha, alpha0, mass_ratio, size_ratio)))
+            if math.isfinite(n_tilde):
+                options["msd_max_collisions"] = int(max(options["msd_max_collisions"], min(
+                    MSD_TIME_MAX_WINDOW, math.ceil(MSD_TIME_WINDOW_PERSISTENCE * n_tilde))))
     params = DSMCParameters(alpha, alpha0, mass_ratio, size_ratio, **options)
     return plan(params, tracer_collisions, replicas, tracers_given=tracers_given)

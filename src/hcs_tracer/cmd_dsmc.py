@@ -12,7 +12,8 @@ from __future__ import annotations
 import sys
 
 from .cli import UsageError, in_option_names
-from .point_options import add_point_arguments, add_run_arguments, check_point_and_run, parse_count
+from .point_options import (add_msd_times_argument, add_point_arguments, add_run_arguments,
+                            check_point_and_run, parse_count, parse_msd_times)
 
 HELP = "DSMC of the HCS with tracer particles: c_k, ratios, MSD, T0/T, a2 with standard errors"
 
@@ -41,13 +42,14 @@ def add_parser(subparsers):
     g.add_argument("--dt", type=float, default=None, metavar="DT",
                    help="0 = exact event stream (default); > 0: time-stepped variant with steps of "
                         "DT mean free times (convergence studies only)")
+    add_msd_times_argument(g)
     p.set_defaults(run=run)
     return p
 
 
 # DSMCParameters fields given by the simulation options (None = the simulator's default)
 OPTIONS = ("gas_particles", "tracers", "max_lag", "msd_max_collisions", "equilibration",
-           "tracer_equilibration", "dt")
+           "tracer_equilibration", "dt", "msd_times")
 
 
 def build_parameters(args):
@@ -59,9 +61,11 @@ def build_parameters(args):
     from dsmc.point import point_parameters
 
     alpha0 = check_point_and_run(args)
-    options = {name: getattr(args, name) for name in OPTIONS}
+    options = {name: getattr(args, name, None) for name in OPTIONS}
+    options["msd_times"] = parse_msd_times(options["msd_times"])
     for name, v in options.items():
-        if v is not None and v <= 0 and name not in ("dt", "equilibration", "tracer_equilibration"):
+        if v is not None and name not in ("dt", "equilibration", "tracer_equilibration",
+                                          "msd_times") and v <= 0:
             raise UsageError(f"--{name.replace('_', '-')} must be >= 1; got {v}")
     total = parse_count(args.tracer_collisions)
     try:

@@ -10,7 +10,12 @@ import math
 
 from .cli import UsageError
 
-__all__ = ["add_point_arguments", "add_run_arguments", "parse_count", "check_point_and_run"]
+__all__ = ["add_point_arguments", "add_run_arguments", "add_msd_times_argument", "parse_count",
+           "parse_msd_times", "check_point_and_run"]
+
+MSD_TIMES_PER_DECADE = 10     # default points per decade of --msd-times
+MSD_TIMES_MAX_POINTS = 10_000  # more grid times than this is refused before any memory estimate
+MSD_TIMES_UNIT = "the gas's mean free time tau(0) = 1/nu(0) at the time origin t = 0"
 
 
 def parse_count(text: str, option: str = "--tracer-collisions") -> int:
@@ -22,6 +27,44 @@ def parse_count(text: str, option: str = "--tracer-collisions") -> int:
     if not math.isfinite(value) or value < 1 or value != int(value):
         raise UsageError(f"{option} must be a positive integer (e.g. 1e6); got {text!r}")
     return int(value)
+
+
+def parse_msd_times(text):
+    """'T_MIN:T_MAX[:PER_DECADE]' -> the tuple of log-spaced times (None for None); anything
+    malformed, non-positive, reversed or too dense is a usage error naming --msd-times."""
+    if text is None:
+        return None
+    from analysis.accumulator import log_time_grid, log_time_points
+
+    form = "--msd-times takes T_MIN:T_MAX[:PER_DECADE] (e.g. 1e-3:1e4 or 1e-3:1e4:5)"
+    parts = str(text).split(":")
+    if len(parts) not in (2, 3):
+        raise UsageError(f"{form}; got {text!r}")
+    try:
+        t_min, t_max = float(parts[0]), float(parts[1])
+        per = float(parts[2]) if len(parts) == 3 else MSD_TIMES_PER_DECADE
+    except ValueError:
+        raise UsageError(f"{form}; got {text!r}") from None
+    if not (math.isfinite(t_min) and math.isfinite(t_max) and t_min > 0 and t_max > 0):
+        raise UsageError(f"--msd-times: T_MIN and T_MAX must be finite times > 0 (units of "
+                         f"tau(0)); got {text!r}")
+    if t_max <= t_min:
+        raise UsageError(f"--msd-times: T_MAX must exceed T_MIN; got {text!r}")
+    if not (math.isfinite(per) and per >= 1 and per == int(per)):
+        raise UsageError(f"--msd-times: PER_DECADE must be an integer >= 1; got {text!r}")
+    n = log_time_points(t_min, t_max, int(per)) if per < 1e15 else math.inf
+    if n > MSD_TIMES_MAX_POINTS:
+        raise UsageError(f"--msd-times {text} is too dense: {n:.3g} times, at most "
+                         f"{MSD_TIMES_MAX_POINTS} (every tracer keeps R^2 and N at each); "
+                         f"lower PER_DECADE")
+    return tuple(float(t) for t in log_time_grid(t_min, t_max, int(per)))
+
+
+def add_msd_times_argument(p) -> None:
+    p.add_argument("--msd-times", default=None, metavar="T_MIN:T_MAX[:PER_DECADE]",
+                   help="also measure <R^2(t)> and <N(t)> from t = 0 on log-spaced physical HCS "
+                        f"times, in units of {MSD_TIMES_UNIT} (PER_DECADE default "
+                        f"{MSD_TIMES_PER_DECADE})")
 
 
 def add_point_arguments(p) -> None:
