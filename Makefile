@@ -33,6 +33,7 @@ validate: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
 	$(BIN)/python validation/table1.py --quick
 	$(BIN)/python validation/paper_figures.py --quick --quiet
+	$(BIN)/python validation/msd_all_time.py --quick
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache

@@ -2,12 +2,12 @@
 all-time approximation <R^2(t)> ~ <R^2_N> at N = s0(t) (Eqs. x, MSDRWNfinita, s0t), the
 local slope against the regimes of Sec. IV C, and <R^2_N> against N (Eqs. MSDRWNfinita, Nsmall).
 
-    .venv/bin/python validation/msd_all_time.py            # 4 replicas x 2000 tracers a point
+    .venv/bin/python validation/msd_all_time.py            # 4 replicas a point (~15 min)
     .venv/bin/python validation/msd_all_time.py --quick    # smoke run (make validate)
 
 Three points chosen to show the regimes (times in units of the gas's mean free time tau(0) at
 t = 0; tau0(0) is the tracer's, t_n~ the time of n~ = -1/ln(Omega) collisions, t_zeta Haff's):
-  diffusive     alpha = alpha0 = 0.99, m0 = m, sigma0 = sigma: t_n~ ~ 1 << t << t_zeta ~ 300,
+  diffusive     alpha = alpha0 = 0.998, m0 = m, sigma0 = sigma: t_n~ ~ 1 << t << t_zeta ~ 1500,
                 a window of normal diffusion <R^2> ~ t before the ln t regime;
   log-ballistic alpha = alpha0 = 0.1, m0/m = 2, sigma0/sigma = 1/2 (a heavy small tracer at
                 strong inelasticity): t_zeta ~ 6 << t << t_n~ ~ 1600, straight in N while
@@ -41,12 +41,14 @@ from dsmc.simulation import NU_MAXWELL  # noqa: E402
 from hcs_tracer import __version__  # noqa: E402
 from hcs_tracer.points import dsmc_point  # noqa: E402
 
-# name: (alpha, m0/m, sigma0/sigma, T_MAX in tau(0))
+# name: (alpha, m0/m, sigma0/sigma, T_MAX in tau(0), tracers, gas particles); the diffusive
+# point's time run has s0(T_MAX) ~ 4600 collisions per tracer: fewer tracers and gas there
 POINTS = {
-    "diffusive": (0.99, 1.0, 1.0, 1e4),
-    "log-ballistic": (0.1, 2.0, 0.5, 1e7),
-    "elastic": (1.0, 1.0, 1.0, 1e3),
+    "diffusive": (0.998, 1.0, 1.0, 3e4, 1000, 5000),
+    "log-ballistic": (0.1, 2.0, 0.5, 1e7, 2000, 20000),
+    "elastic": (1.0, 1.0, 1.0, 1e3, 2000, 20000),
 }
+QUICK = dict(replicas=2, tracers=300, gas=3000)
 T_MIN = 1e-3
 PER_DECADE = 5
 AGREEMENT = 0.05        # |measured/Eq. x - 1| below this: N = <N(t)> holds
@@ -90,7 +92,9 @@ def analyse(name, out):
     eq_x = np.asarray(theory.msd_all_time(fine, a, a, m0, s0))          # theory Omega, s0(t)
     eq_x_meas = np.asarray(theory.msd_after_collisions(n, omega_eff))    # measured <N(t)>
     v2 = 1.5 * out["msd_time_origin_temperature_ratio"] / m0 / NU_MAXWELL ** 2
-    ratio = r2 / rr / eq_x_meas
+    with np.errstate(divide="ignore", invalid="ignore"):   # <N(t)> = 0: no collision yet
+        ratio = r2 / rr / eq_x_meas
+        fano = n_var / n
     bad = np.flatnonzero(~(np.abs(ratio - 1) < AGREEMENT))
     last_bad = int(bad[-1]) if bad.size else -1
     slope = np.gradient(np.log(r2), np.log(t))
@@ -124,7 +128,7 @@ def analyse(name, out):
                                                         ratio))
                      for x in (0.01, 0.1, 1.0, 3.0, 10.0, 30.0)},
         "ratio_at_t_min": float(ratio[0]),
-        "fano_max": float(np.nanmax(n_var / n)),
+        "fano_max": float(np.nanmax(fano)),
         "n_over_s0_late": float(n[-1] / np.asarray(theory.tracer_collisions(t[-1], a, a, m0,
                                                                              s0))),
         "core_seconds": out["core_seconds"],
@@ -187,7 +191,9 @@ def draw(results, path):
                 label="⟨N(t)⟩ / s0(t) (Eq. s0t)")
         ax.plot(t, r["ratio_to_eq_x_measured_n"], "s-", ms=3, color="tab:blue",
                 label="⟨R²(t)⟩ / Eq. (x) at measured ⟨N(t)⟩")
-        ax.plot(t, r["collisions_time_variance"] / r["collisions_time"], "^-", ms=3,
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fano = r["collisions_time_variance"] / r["collisions_time"]
+        ax.plot(t, fano, "^-", ms=3,
                 color="tab:purple", label="Var N(t) / ⟨N(t)⟩ (1: Poisson)")
         ax.axhspan(1 - AGREEMENT, 1 + AGREEMENT, color="0.85", zorder=0)
         ax.axhline(1, color="0.5", lw=0.8)
@@ -241,18 +247,17 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
                     help="smoke run: 2 replicas x 300 tracers, 3000 gas particles a point")
-    ap.add_argument("--replicas", type=int, default=None)
-    ap.add_argument("--tracers", type=int, default=None)
-    ap.add_argument("--gas-particles", type=int, default=None)
+    ap.add_argument("--replicas", type=int, default=None, help="per point (default 4)")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", default=RESULTS)
     args = ap.parse_args(argv)
-    replicas = args.replicas or (2 if args.quick else 4)
-    tracers = args.tracers or (300 if args.quick else 2000)
-    gas = args.gas_particles or (3000 if args.quick else 20000)
+    replicas = args.replicas or (QUICK["replicas"] if args.quick else 4)
     results, runs = [], {}
-    for name, (alpha, m0, s0, t_max) in POINTS.items():
+    for name, (alpha, m0, s0, t_max, tracers, gas) in POINTS.items():
+        if args.quick:
+            tracers, gas = QUICK["tracers"], QUICK["gas"]
+            t_max = min(t_max, 1e4)
         t0 = time.time()
         out = run_point(name, alpha, m0, s0, t_max, replicas=replicas, tracers=tracers, gas=gas,
                         seed=args.seed, workers=args.workers)
@@ -262,8 +267,8 @@ def main(argv=None):
                                           "tracer_collisions_total", "gas_collisions_total",
                                           "core_seconds")}
         at = ", ".join(f"{k}: {v:.3f}" for k, v in res["ratio_at"].items())
-        print(f"{name}: <R^2(t)>/Eq. x(<N(t)>) within 5 % from t = {res['agrees_from']:.3g} "
-              f"tau(0) on; at {at}; max Var N/<N> {res['fano_max']:.2f}; <N>/s0 at the end "
+        since = "never" if res["agrees_from"] is None else f"from t = {res['agrees_from']:.3g}"
+        print(f"{name}: <R^2(t)>/Eq. x(<N(t)>) within 5 % {since} tau(0) on; at {at}; max Var N/<N> {res['fano_max']:.2f}; <N>/s0 at the end "
               f"{res['n_over_s0_late']:.3f}; {out['core_seconds']:.0f} core s "
               f"({time.time() - t0:.0f} s wall)", flush=True)
     suffix = "_quick" if args.quick else ""
