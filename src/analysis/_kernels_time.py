@@ -54,22 +54,18 @@ def fold_waypoints(tracer, clock, position, collision, origin, origin_pos, last,
         k = tracer[i]
         rel = clock[i] - origin[k]
         t_a = last[k]
-        px = position[i, 0]
-        py = position[i, 1]
-        pz = position[i, 2]
-        ax = last_pos[k, 0]
-        ay = last_pos[k, 1]
-        az = last_pos[k, 2]
         g = next_g[k]
         n = n_since[k]
         while g < G and grid[g] <= rel:
             # on the flight from waypoint a (time t_a) to this one: straight, constant velocity
             span = rel - t_a
             f = (grid[g] - t_a) / span if span > 0.0 else 1.0
-            ex = ax + f * (px - ax) - origin_pos[k, 0]
-            ey = ay + f * (py - ay) - origin_pos[k, 1]
-            ez = az + f * (pz - az) - origin_pos[k, 2]
-            time_r2[k, g] = ex * ex + ey * ey + ez * ez
+            r2 = 0.0
+            for d in range(3):
+                a = last_pos[k, d]
+                e = a + f * (position[i, d] - a) - origin_pos[k, d]
+                r2 += e * e
+            time_r2[k, g] = r2
             # N(t) counts the collisions in (0, t]: one at exactly t counts
             time_n[k, g] = n + 1 if (collision and grid[g] == rel) else n
             g += 1
@@ -77,6 +73,5 @@ def fold_waypoints(tracer, clock, position, collision, origin, origin_pos, last,
         if collision:
             n_since[k] = n + 1
         last[k] = rel
-        last_pos[k, 0] = px
-        last_pos[k, 1] = py
-        last_pos[k, 2] = pz
+        for d in range(3):
+            last_pos[k, d] = position[i, d]
