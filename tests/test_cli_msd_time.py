@@ -70,3 +70,10 @@ def test_msd_times_too_dense_for_memory_exit_2(monkeypatch, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--msd-times (6001 times x 20000 tracers)" in err
     assert "memory of this machine" in err and "fewer --msd-times" in err
+
+
+def test_human_output_has_the_time_rows(capsys):
+    assert main(["dsmc", *SMALL, "--msd-times", "1e-2:1e2:2"]) == 0
+    text = capsys.readouterr().out
+    assert "t/tau(0)     <R^2(t)> (ell^2)          <N(t)>" in text
+    assert max(map(len, text.splitlines())) <= 100

@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 import textwrap
 
-__all__ = ["plus_minus", "format_summary", "series_note", "wrapped", "COMMON_ROWS"]
+__all__ = ["plus_minus", "format_summary", "msd_time_rows", "series_note", "wrapped",
+           "COMMON_ROWS"]
 
 # (label, summary key, key of the theory record to print beside it or None)
 COMMON_ROWS = (
@@ -57,11 +58,25 @@ def format_summary(out: dict, header: list[str], extra_rows=(), footer: list[str
             beside += " (Eq. vpvA)"
         lines.append(f"  {label:<28} {plus_minus(out.get(key), out.get(key + '_se'))}{beside}")
     lines.append("")
+    lines += msd_time_rows(out)
     note = series_note(out)
     if note:
         lines += wrapped("warning: " + note) + [""]
     lines.extend(footer)
     return "\n".join(lines)
+
+
+def msd_time_rows(out: dict, rows: int = 6) -> list[str]:
+    """A few rows of <R^2(t)> and <N(t)> (``--msd-times``), [] without them."""
+    grid = out.get("msd_time_grid")
+    if not grid:
+        return []
+    lines = ["  t/tau(0)     <R^2(t)> (ell^2)          <N(t)>"]
+    for i in sorted({round(j * (len(grid) - 1) / (rows - 1)) for j in range(rows)}):
+        r2 = plus_minus(out["msd_time"][i], out["msd_time_se"][i], ".4g")
+        n = plus_minus(out["collisions_time"][i], out["collisions_time_se"][i], ".4g")
+        lines.append(f"  {grid[i]:<12.4g} {r2:<25} {n}")
+    return lines + [""]
 
 
 def wrapped(text, width=100) -> list[str]:
