@@ -77,3 +77,9 @@ def test_human_output_has_the_time_rows(capsys):
     text = capsys.readouterr().out
     assert "t/tau(0)     <R^2(t)> (ell^2)          <N(t)>" in text
     assert max(map(len, text.splitlines())) <= 100
+
+
+def test_units_of_the_time_keys_only_with_msd_times(capsys):
+    assert main(["dsmc", *SMALL, "--msd-times", "1e-2:1e1:1", "--json"]) == 0
+    units = strict_json.loads(capsys.readouterr().out)["units"]
+    assert "tau(0)" in units["msd_time_grid"] and "ell^2" in units["msd_time"]

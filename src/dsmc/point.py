@@ -34,6 +34,12 @@ MAX_AUTO_TRACERS = 50_000
 # persistence collisions, Eq. tilden) by default, up to MSD_TIME_MAX_WINDOW collisions.
 MSD_TIME_WINDOW_PERSISTENCE = 4
 MSD_TIME_MAX_WINDOW = 1024
+# the units of the time run's keys (msd_time_grid, msd_time, collisions_time), in "units"
+MSD_TIME_UNITS = {
+    "msd_time_grid": "physical HCS time since t = 0, in units of the gas's mean free time "
+                     "tau(0) = 1/nu(0) at t = 0 (nu of Eq. nut at the gas's temperature then)",
+    "msd_time": "ell^2 (<R^2(t)>, R(t) = r(t) - r(0))",
+}
 DSMC_LAG_TOLERANCE = 10.0 ** -7.5   # (1e-5)^1.5: Omega^(K-1) < 1e-5 with K - 1 made 1.5x longer
 
 
@@ -152,8 +158,9 @@ def summarise(params: DSMCParameters, results, *, seed, wall_seconds=None,
                      + s.get("msd_time_gas_collisions", 0) + s.get("msd_time_tracer_collisions", 0)
                      for s in scalars)
     core_seconds = sum(s["replica_wall_seconds"] for s in scalars)
+    units = UNITS if params.msd_times is None else dict(UNITS, **MSD_TIME_UNITS)
     out = run_summary("dsmc", params, d, seed=seed,
-                      tracer_collisions_requested=tracer_collisions_requested, units=UNITS)
+                      tracer_collisions_requested=tracer_collisions_requested, units=units)
     out["wall_seconds"] = float(core_seconds if wall_seconds is None else wall_seconds)
     out["core_seconds"] = float(core_seconds)
     out["collisions_per_second"] = float(total_coll / core_seconds) if core_seconds > 0 else None
