@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import math
 
-from .cli import UsageError
+from .cli import INT64_MAX, UsageError, check_integer_range
 
 __all__ = ["add_point_arguments", "add_run_arguments", "add_msd_times_argument", "parse_count",
-           "parse_msd_times", "check_point_and_run"]
+           "parse_msd_times", "check_point_and_run", "check_workers"]
 
 MSD_TIMES_PER_DECADE = 10     # default points per decade of --msd-times
 MSD_TIMES_MAX_POINTS = 10_000  # more grid times than this is refused before any memory estimate
@@ -26,6 +26,9 @@ def parse_count(text: str, option: str = "--tracer-collisions") -> int:
         raise UsageError(f"{option}: {text!r} is not a number") from None
     if not math.isfinite(value) or value < 1 or value != int(value):
         raise UsageError(f"{option} must be a positive integer (e.g. 1e6); got {text!r}")
+    if value > INT64_MAX:
+        raise UsageError(f"{option} {text} is beyond the integer range (at most 2^63 - 1 = "
+                         f"{INT64_MAX:.3e})")
     return int(value)
 
 
@@ -77,9 +80,13 @@ def add_point_arguments(p) -> None:
                    help="sigma0/sigma > 0 (default 1)")
 
 
+FORCE_HELP = ("replace output files that exist (each is replaced only once the new one is "
+              "complete); without it an existing output is an error")
+
+
 def add_run_arguments(p, *, default_collisions: str, collisions_help: str,
                       run_file: bool = True) -> None:
-    """--tracer-collisions, --replicas, --seed, --workers, --json, --quiet and (with
+    """--tracer-collisions, --replicas, --seed, --workers, --json, --quiet, --force and (with
     ``run_file``) --output: one run of R replicas."""
     p.add_argument("--tracer-collisions", type=str, default=default_collisions, metavar="N",
                    help=collisions_help)
@@ -90,17 +97,35 @@ def add_run_arguments(p, *, default_collisions: str, collisions_help: str,
                    help="worker processes (default: all cores)")
     if run_file:
         p.add_argument("--output", metavar="RUN.h5",
-                       help="write an HDF5 run file (see hcs-tracer inspect)")
+                       help="write an HDF5 run file (see hcs-tracer inspect); an interrupted "
+                            "run leaves it with the finished replicas and no summary")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no notes before the run")
+
+
+# Workers beyond a few per core only share the cores (and each holds a replica in memory).
+WORKERS_PER_CORE = 4
+
+
+def check_workers(workers) -> None:
+    """--workers: None (all cores) or 1 .. WORKERS_PER_CORE x the cores this process may use."""
+    from .pool import default_workers
+
+    if workers is None:
+        return
+    cores = default_workers()
+    if not 1 <= workers <= WORKERS_PER_CORE * cores:
+        raise UsageError(f"--workers must be in 1..{WORKERS_PER_CORE * cores} ({WORKERS_PER_CORE} "
+                         f"per core, {cores} core{'s' if cores != 1 else ''} here); got {workers}")
 
 
 def check_point_and_run(args) -> float:
     """Check the options of add_point/run_arguments; returns alpha0 (default: alpha)."""
+    check_integer_range(args)  # also for a sweep's points, which come from a TOML file
     if args.replicas < 1:
         raise UsageError(f"--replicas must be >= 1; got {args.replicas}")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be >= 1; got {args.workers}")
+    check_workers(args.workers)
     if args.seed < 0:
         raise UsageError(f"--seed must be a non-negative integer; got {args.seed}")
     alpha0 = args.alpha if args.alpha0 is None else args.alpha0
