@@ -38,6 +38,7 @@ validate: $(STAMP)
 	$(BIN)/python validation/table1.py --quick
 	$(BIN)/python validation/table1_disks.py --quick
 	$(BIN)/python validation/paper_figures.py --quick --quiet
+	$(BIN)/python validation/msd_all_time.py --quick
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache

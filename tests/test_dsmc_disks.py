@@ -105,8 +105,8 @@ def test_tracer_collision_of_disks_is_eq_a1(alpha0, mass_ratio, lam):
     v1 = np.array([0.8, -0.1, 0.0])
     v = np.array([-0.3, 0.9, 0.0])
     mu = 1 / (1 + mass_ratio)            # m/(m + m0)
-    _, u, pos, pre, post, _, speed = _tracer_collision(v1, v, mu * (1 + alpha0), lam, 2.25,
-                                                       K.seed_rng(5), True)
+    _, u, pos, pre, post, _, speed, _ = _tracer_collision(v1, v, mu * (1 + alpha0), lam, 2.25,
+                                                          K.seed_rng(5), True)
     g = (v1 - v)[:2]
     sigma = _sigma_from_uniform(u, g)
     v2 = v1[:2] - mu * (1 + alpha0) * (sigma @ g) * sigma   # Eq. (a1)
