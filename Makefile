@@ -25,6 +25,7 @@ validate: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
 	$(BIN)/python validation/table1.py --quick
 	$(BIN)/python validation/paper_figures.py --quick --quiet
+	$(BIN)/python validation/failure_map.py --quick
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache

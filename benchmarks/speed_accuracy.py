@@ -127,27 +127,33 @@ def _warm_up():
 
 
 def run_one(task):
-    """One rung: returns a flat record (never raises: a failure is a result too)."""
+    """One rung: returns a flat record (never raises: a failure is a result too).
+
+    ``task``: point, variant, budget, seed, optionally reference and alpha (= alpha0; default
+    ALPHA; validation/failure_map.py runs the DSMC variants over alpha through this function).
+    """
     point, variant, budget, seed = task["point"], task["variant"], task["budget"], task["seed"]
+    alpha = task.get("alpha", ALPHA)
     method, options, _ = VARIANTS[variant]
     pt = POINTS[point]
     rec = {"point": point, "variant": variant, "method": method, "budget": budget, "seed": seed,
+           "alpha": alpha,
            "replicas": REPLICAS, "workers": 1, "reference": task.get("reference", False),
            "options": dict(options), "load_start": _load()}
     c0, t0 = time.process_time(), time.perf_counter()
     try:
         if method == "dsmc":
             from hcs_tracer.points import dsmc_point
-            out = dsmc_point(ALPHA, ALPHA, pt["mass_ratio"], pt["size_ratio"],
+            out = dsmc_point(alpha, alpha, pt["mass_ratio"], pt["size_ratio"],
                              tracer_collisions=budget, replicas=REPLICAS, seed=seed, workers=1,
                              quiet=True, **options)
         else:
             from edmd import EDMDParameters
             from edmd.replicas import default_max_lag
             from hcs_tracer.points import edmd_point
-            k = default_max_lag(ALPHA, ALPHA, pt["mass_ratio"], pt["size_ratio"])
+            k = default_max_lag(alpha, alpha, pt["mass_ratio"], pt["size_ratio"])
             system = dict(EDMD_SYSTEM[point])
-            p = EDMDParameters(alpha=ALPHA, alpha0=ALPHA, mass_ratio=pt["mass_ratio"],
+            p = EDMDParameters(alpha=alpha, alpha0=alpha, mass_ratio=pt["mass_ratio"],
                                size_ratio=pt["size_ratio"], tracer_collisions=budget // REPLICAS,
                                max_lag=k, msd_max_collisions=2 * k, **system, **options)
             rec["options"].update(system)
