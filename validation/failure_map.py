@@ -265,9 +265,9 @@ def draw(result, path):
             i0 = int(np.argmax(amp >= 2.0)) if np.any(amp >= 2.0) else 0
             cc = np.linspace(c[i0], c[-1], 20)
             guide = amp[i0] * np.exp(rate * (cc - c[i0]))
-            keep = guide <= 3 * amp.max()
+            keep = guide <= amp.max()
             ax.plot(cc[keep], guide[keep], ls="--", color=colours[s["box_fraction"]], lw=1)
-    ax.axhline(1.0, color="0.4", lw=0.8, ls=":")
+    ax.axhline(1.0, color="0.4", lw=0.8, ls=":", label="homogeneous gas")
     ax.set_yscale("log")
     ax.set_xlabel("collisions per particle")
     ax.set_ylabel(r"shear amplitude $|u_k|\sqrt{Nm/T}$,  $k = 2\pi/L$")

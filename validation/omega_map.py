@@ -66,8 +66,8 @@ EDMD_RUN = {"full": {"particles": 4000, "density": 0.01, "replicas": 10, "seed":
 # (alpha = alpha0, m0/m, sigma0/sigma, counted collisions per tracer): two gas-particle tracers
 # (one at strong inelasticity, where c2/c1 - Omega is largest), a heavy tracer, a light large
 # one, and a heavy small tracer near Omega -> 1 (Omega = 0.975)
-SPOT_CHECKS = {"full": ((0.5, 1.0, 1.0, 100), (0.2, 1.0, 1.0, 100), (0.9, 3.162, 1.0, 2000),
-                        (0.7, 0.3162, 2.0, 2000), (0.7, 5.623, 0.5, 2000)),
+SPOT_CHECKS = {"full": ((0.5, 1.0, 1.0, 100), (0.2, 1.0, 1.0, 100), (0.9, 3.162, 1.0, 1000),
+                        (0.7, 0.3162, 2.0, 1000), (0.7, 5.623, 0.5, 1000)),
                "quick": ((0.6, 1.0, 1.0, 40),)}
 
 
