@@ -1,4 +1,4 @@
-"""validation/failure_map.py: the EDMD stability region, the growth-rate fit, the DSMC time-step bias."""
+"""validation/failure_map.py: EDMD's stability region, the growth fit, DSMC's time-step bias."""
 
 import importlib.util
 import json

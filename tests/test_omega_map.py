@@ -52,16 +52,19 @@ def test_each_size_ratio_is_a_sweep_of_its_grid_with_alpha0_equal_alpha(tmp_path
 
 def test_a_spot_check_is_an_edmd_sweep_of_one_point_with_the_tracer_options(tmp_path):
     path = tmp_path / "e.toml"
-    path.write_text(om.spot_config((0.7, 5.623, 0.5, 1000), om.EDMD_RUN["full"], "e.sweep"))
+    spot = (0.7, 5.623, 0.5, 1000, (0.01,))
+    path.write_text(om.spot_config(spot, 0.01, om.EDMD_RUN["full"], "e.sweep"))
     (point,) = load_config(path).points
     p = point.params
-    assert (p.alpha, p.alpha0, p.mass_ratio, p.size_ratio) == (0.7, 0.7, 5.623, 0.5)
+    assert (p.alpha, p.alpha0, p.mass_ratio, p.size_ratio, p.density) == (
+        0.7, 0.7, 5.623, 0.5, 0.01)
     assert p.tracer_fraction == om.EDMD_TRACERS["tracer_fraction"] and not p.equal_tracer
-    assert p.n_tracers == round(0.05 * om.EDMD_RUN["full"]["particles"])
+    assert p.n_tracers == round(p.tracer_fraction * om.EDMD_RUN["full"]["particles"])
     assert p.collisions_per_tracer == 1000 and point.replicas == om.EDMD_RUN["full"]["replicas"]
     assert p.box_length < p.critical_length
     # a gas-particle tracer: every sphere is one, and Q is at least 2 (K + 1)
-    path.write_text(om.spot_config((0.6, 1.0, 1.0, 1), om.EDMD_RUN["quick"], "g.sweep"))
+    path.write_text(om.spot_config((0.6, 1.0, 1.0, 1, (0.02,)), 0.02, om.EDMD_RUN["quick"],
+                                   "g.sweep"))
     (point,) = load_config(path).points
     assert point.params.equal_tracer
     assert point.params.collisions_per_tracer == 2 * (point.params.max_lag + 1)
@@ -115,20 +118,39 @@ def test_a_csv_row_carries_the_deviations_with_their_errors():
     assert set(om.CSV_FIELDS) == set(row)
 
 
+def _edmd(density=0.01, **kw):
+    s = _summary(**kw)
+    s.update({"parameters": {"particles": 500, "density": density, "max_lag": 20},
+              "density": density, "tracers": 500, "box_length": 10.0, "critical_length": 40.0,
+              "collisions_per_tracer": 40, "clustering_warning": False})
+    return s
+
+
 def test_a_spot_check_row_has_z_against_the_dsmc_point():
-    edmd = _summary(c21=0.52, c21_se=0.003, t=1.0, t_se=0.0)
-    edmd.update({"parameters": {"particles": 500, "density": 0.01, "max_lag": 20},
-                 "tracers": 500, "box_length": 10.0, "critical_length": 40.0,
-                 "collisions_per_tracer": 40, "clustering_warning": False})
+    edmd = _edmd(c21=0.52, c21_se=0.003, t=1.0, t_se=0.0)
     dsmc = _summary(c21=0.50, c21_se=0.004, t=1.01, t_se=0.01)
-    row = om.spot_row(edmd, dsmc)
+    row = om.spot_row(edmd, dsmc, "n = 0.01")
     assert row["z_c2/c1"] == pytest.approx(0.02 / 0.005)
     assert row["box_over_critical_length"] == 0.25
     assert row["z_temperature_ratio"] is None         # EDMD's tracer is a gas particle: T0/T = 1
     edmd["temperature_ratio_se"] = 0.01
-    assert om.spot_row(edmd, dsmc)["z_temperature_ratio"] == pytest.approx(-0.01 / math.hypot(
-        0.01, 0.01))
+    assert om.spot_row(edmd, dsmc, "n = 0.01")["z_temperature_ratio"] == pytest.approx(
+        -0.01 / math.hypot(0.01, 0.01))
     assert set(om.SPOT_FIELDS) == set(row)
+
+
+def test_two_densities_extrapolate_linearly_to_zero_density():
+    # c2/c1 = 0.50 + 0.3 n: 0.503 at n = 0.01 and 0.506 at 0.02 give 0.500 at n = 0
+    runs = [_edmd(0.02, c21=0.506, c21_se=0.002), _edmd(0.01, c21=0.503, c21_se=0.001)]
+    dsmc = _summary(c21=0.5, c21_se=0.0)
+    rows = om.spot_rows(runs, dsmc)
+    assert [r["estimate"] for r in rows] == ["n = 0.01", "n = 0.02", "n -> 0"]
+    assert rows[-1]["edmd_c2/c1"] == pytest.approx(0.500)
+    # SE: sqrt((2 x 0.001)^2 + 0.002^2), from q(0) = 2 q(0.01) - q(0.02)
+    assert rows[-1]["edmd_c2/c1_se"] == pytest.approx(math.hypot(0.002, 0.002))
+    assert rows[-1]["z_c2/c1"] == pytest.approx(0.0, abs=1e-9) and rows[-1]["density"] == 0.0
+    assert om.final_spots(rows) == [rows[-1]]
+    assert runs[1]["ratios"][0] == 0.503                 # the runs themselves are not changed
 
 
 def test_quick_map_end_to_end_and_resumed(tmp_path):
@@ -151,11 +173,13 @@ def test_quick_map_end_to_end_and_resumed(tmp_path):
             assert abs(float(r["temperature_ratio"]) - 1.0) < (
                 4 * float(r["temperature_ratio_se"]) + 0.015)
             assert abs(float(r["c2/c1"]) - 0.4124) < 4 * float(r["c2/c1_se"]) + 0.003
-    (spot,) = list(csv.DictReader(open(tmp_path / "omega_map_quick_edmd.csv")))
-    assert math.isfinite(float(spot["z_c2/c1"]))
+    spots = list(csv.DictReader(open(tmp_path / "omega_map_quick_edmd.csv")))
+    assert [s["estimate"] for s in spots] == ["n = 0.01", "n = 0.02", "n -> 0"]
+    assert all(math.isfinite(float(s["z_c2/c1"])) for s in spots)
     # a rerun computes nothing: every record is in the stores
     stamp = {p: p.stat().st_mtime_ns for p in (tmp_path / "omega_map_quick_stores").rglob("*.h5")}
-    assert len(stamp) == len(rows) * om.DSMC_RUN["quick"]["replicas"] + 2
+    assert len(stamp) == (len(rows) * om.DSMC_RUN["quick"]["replicas"]
+                          + 2 * om.EDMD_RUN["quick"]["replicas"])
     assert om.main(argv) == 0
     assert {p: p.stat().st_mtime_ns
             for p in (tmp_path / "omega_map_quick_stores").rglob("*.h5")} == stamp

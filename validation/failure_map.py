@@ -1,4 +1,4 @@
-"""Where each simulator fails: EDMD's shear instability over (alpha, N, n), DSMC's time step over alpha.
+"""Where each simulator fails: EDMD's shear instability over (alpha, N, n), DSMC's time step.
 
     .venv/bin/python validation/failure_map.py            # ~6 min on 2 idle cores
     .venv/bin/python validation/failure_map.py --quick    # smoke run (~30 s)
@@ -390,7 +390,8 @@ def main(argv=None):
           f"{result['cpu_seconds']['edmd']:.0f} CPU s, DSMC {result['cpu_seconds']['dsmc']:.0f} "
           f"CPU s, load {load0[0]:.1f} -> {load1[0]:.1f}")
     for s in result["shear_summary"]:
-        print(f"  L/L_c = {s['box_fraction_actual']:.2f}: late amplitude {s['late_amplitude']:.1f}, "
+        print(f"  L/L_c = {s['box_fraction_actual']:.2f}: late amplitude "
+              f"{s['late_amplitude']:.1f}, "
               f"growth fit {s['growth_rate_fit']}, theory {s['growth_rate_theory']:+.3f}"
               + (f", collapsed (seeds {s['collapsed']})" if s["collapsed"] else ""))
     for b in result["dt_bias"]:

@@ -1,12 +1,14 @@
 """Where the perseverance Omega holds: c2/c1 - Omega over (alpha = alpha0, m0/m) by DSMC.
 
-    .venv/bin/python validation/omega_map.py            # 270 points, ~12 min on 2 idle cores
-    .venv/bin/python validation/omega_map.py --quick    # 27 points and 1 EDMD check (~15 s)
+    .venv/bin/python validation/omega_map.py            # 270 points + 5 EDMD checks, ~20 min
+    .venv/bin/python validation/omega_map.py --quick    # 27 points, 1 EDMD check (~20 s)
 
 The grid is alpha = alpha0 = 0.1, 0.2, ..., 1 times m0/m = 10^(k/4), k = -4..4 (0.1 ... 10,
-log-spaced), for sigma0/sigma = 1/2, 1, 2.  Each sigma0/sigma is one resumable
-`hcs-tracer sweep` (a TOML file and a record store under <out>/omega_map[_quick]_stores/):
-a rerun computes only what is missing, and another budget or seed needs another --out.
+log-spaced), for sigma0/sigma = 1/2, 1, 2 (the map: 1777 CPU s, ~15 min on 2 idle cores; the
+EDMD spot checks 757 CPU s).  Each sigma0/sigma is one resumable `hcs-tracer sweep` (a TOML
+file and a record store under <out>/omega_map[_quick]_stores/): a rerun computes only what is
+missing, and another budget or seed needs another --out.  What the records cost (CPU and wall
+seconds, load) is kept with them in <stores>/cost.json.
 
 The figure has one panel per sigma0/sigma: the measured c2/c1 minus the theory's Omega
 (Eq. Omegafinal, colour), the contour |c2/c1 - Omega| = 0.01, the region Omega >= 1 where the
@@ -58,17 +60,23 @@ OMEGA_TOLERANCE = 0.01         # |c2/c1 - Omega| beyond which Omega misses (the 
 TEMPERATURE_TOLERANCE = 0.02   # |T0/T (Maxwellian) / T0/T (measured) - 1| beyond which it misses
 
 # EDMD spot checks.  How EDMD represents a tracer unlike a gas particle, in one place: real
-# particles at a tracer fraction x = 0.05 of the box (x <= 0.05 agrees with x = 0.01 within
-# 3 SE; docs/edmd.md).  A tracer equal to a gas particle makes every particle a tracer.
-EDMD_TRACERS = {"tracer_fraction": 0.05}
-EDMD_RUN = {"full": {"particles": 4000, "density": 0.01, "replicas": 10, "seed": 1},
-            "quick": {"particles": 500, "density": 0.01, "replicas": 2, "seed": 1}}
-# (alpha = alpha0, m0/m, sigma0/sigma, counted collisions per tracer): two gas-particle tracers
-# (one at strong inelasticity, where c2/c1 - Omega is largest), a heavy tracer, a light large
-# one, and a heavy small tracer near Omega -> 1 (Omega = 0.975)
-SPOT_CHECKS = {"full": ((0.5, 1.0, 1.0, 100), (0.2, 1.0, 1.0, 100), (0.9, 3.162, 1.0, 1000),
-                        (0.7, 0.3162, 2.0, 1000), (0.7, 5.623, 0.5, 1000)),
-               "quick": ((0.6, 1.0, 1.0, 40),)}
+# particles at a tracer fraction x of the box (a tracer equal to a gas particle makes every
+# particle a tracer).  x must be small: hot tracers heat the gas.  At alpha = 0.7, m0/m = 5.623,
+# sigma0/sigma = 1/2 (N = 2000, 2 replicas) T0/T came out 5.49(7), 7.36(11), 8.12(25) at
+# x = 0.05, 0.01, 0.0025, against 7.980(25) by DSMC (test particles); c2/c1 moved by 0.003.
+EDMD_TRACERS = {"tracer_fraction": 0.0025}
+EDMD_RUN = {"full": {"particles": 4000, "replicas": 10, "seed": 1},
+            "quick": {"particles": 500, "replicas": 2, "seed": 1}}
+# (alpha = alpha0, m0/m, sigma0/sigma, counted collisions per tracer, densities n sigma^3):
+# two gas-particle tracers (one at strong inelasticity, where c2/c1 - Omega is largest) at two
+# densities, extrapolated linearly to n -> 0 as DSMC is the Boltzmann limit (at one density
+# EDMD's c2/c1 carries an O(n) Enskog shift, +0.0018 at n sigma^3 = 0.01 and alpha = 0.8),
+# and at n sigma^3 = 0.01 alone (where the counting error is larger than that shift) a heavy
+# tracer, a light large one and a heavy small tracer near Omega -> 1 (Omega = 0.975)
+SPOT_CHECKS = {"full": ((0.5, 1.0, 1.0, 100, (0.01, 0.02)), (0.2, 1.0, 1.0, 100, (0.01, 0.02)),
+                        (0.9, 3.162, 1.0, 1000, (0.01,)), (0.7, 0.3162, 2.0, 1000, (0.01,)),
+                        (0.7, 5.623, 0.5, 1000, (0.01,))),
+               "quick": ((0.6, 1.0, 1.0, 40, (0.01, 0.02)),)}
 
 
 def map_grid(quick: bool = False):
@@ -97,19 +105,19 @@ def edmd_max_lag(alpha, mass_ratio, size_ratio) -> int:
     return default_max_lag(alpha, alpha, mass_ratio, size_ratio)
 
 
-def spot_config(spot, run: dict, store: str) -> str:
-    """The TOML text of one EDMD spot check (a sweep of one point)."""
+def spot_config(spot, density, run: dict, store: str) -> str:
+    """The TOML text of one EDMD spot check at one density (a sweep of one point)."""
     from edmd import EDMDParameters
 
-    alpha, m0, s0, per_tracer = spot
+    alpha, m0, s0, per_tracer, _ = spot
     k = edmd_max_lag(alpha, m0, s0)
     per_tracer = max(int(per_tracer), 2 * (k + 1))
     probe = EDMDParameters(alpha=alpha, alpha0=alpha, mass_ratio=m0, size_ratio=s0,
-                           particles=run["particles"], density=run["density"], **EDMD_TRACERS)
+                           particles=run["particles"], density=density, **EDMD_TRACERS)
     total = per_tracer * probe.n_tracers * run["replicas"]
     lines = ['method = "edmd"', f"alpha = {float(alpha)!r}", f"mass_ratio = {float(m0)!r}",
-             f"size_ratio = {float(s0)!r}", f"tracer_collisions = {total}",
-             f"max_lag = {k}", f'store = "{store}"']
+             f"size_ratio = {float(s0)!r}", f"density = {float(density)!r}",
+             f"tracer_collisions = {total}", f"max_lag = {k}", f'store = "{store}"']
     lines += [f"{key} = {v!r}" for key, v in run.items()]
     lines += [f"{key} = {v!r}" for key, v in EDMD_TRACERS.items()]
     return "\n".join(lines) + "\n"
@@ -172,8 +180,8 @@ def map_row(s: dict) -> dict:
     return row
 
 
-SPOT_FIELDS = ("alpha", "alpha0", "mass_ratio", "size_ratio", "particles", "density",
-               "tracers", "box_over_critical_length", "collisions_per_tracer",
+SPOT_FIELDS = ("estimate", "alpha", "alpha0", "mass_ratio", "size_ratio", "particles",
+               "density", "tracers", "box_over_critical_length", "collisions_per_tracer",
                "tracer_collisions", "replicas", "max_lag", "omega_theory",
                "edmd_c2/c1", "edmd_c2/c1_se", "dsmc_c2/c1", "dsmc_c2/c1_se", "z_c2/c1",
                "edmd_c3/c2", "edmd_c3/c2_se", "dsmc_c3/c2", "dsmc_c3/c2_se", "z_c3/c2",
@@ -182,13 +190,54 @@ SPOT_FIELDS = ("alpha", "alpha0", "mass_ratio", "size_ratio", "particles", "dens
                "clustering_warning", "core_seconds")
 
 
-def spot_row(edmd: dict, dsmc: dict) -> dict:
+SPOT_QUANTITIES = (("c2/c1", "ratios", 0), ("c3/c2", "ratios", 1),
+                   ("temperature_ratio", "temperature_ratio", None))
+
+
+def _value(s, key, k):
+    v, e = s[key], s[key + "_se"]
+    return (v, e) if k is None else (v[k], e[k])
+
+
+def zero_density(runs: list) -> dict:
+    """The EDMD summary at two densities extrapolated linearly to n -> 0 (DSMC's limit).
+
+    q(0) = (n2 q1 - n1 q2)/(n2 - n1), SE sqrt(n2^2 SE1^2 + n1^2 SE2^2)/(n2 - n1) (independent
+    runs); the other keys are those of the lower density.
+    """
+    (a, b) = sorted(runs, key=lambda s: s["density"])
+    n1, n2 = a["density"], b["density"]
+    out = dict(a, density=0.0, ratios=list(a["ratios"]), ratios_se=list(a["ratios_se"]))
+    for _, key, k in SPOT_QUANTITIES:
+        (q1, e1), (q2, e2) = _value(a, key, k), _value(b, key, k)
+        q = (n2 * q1 - n1 * q2) / (n2 - n1)
+        e = math.hypot(n2 * e1, n1 * e2) / (n2 - n1)
+        if k is None:
+            out[key], out[key + "_se"] = q, e
+        else:
+            out[key][k], out[key + "_se"][k] = q, e
+    return out
+
+
+def spot_rows(runs: list, dsmc: dict) -> list:
+    """The rows of one spot check: one per EDMD density, then n -> 0 if there are two."""
+    runs = sorted(runs, key=lambda s: s["density"])
+    rows = [spot_row(s, dsmc, f"n = {s['density']:g}") for s in runs]
+    if len(runs) == 2:
+        rows.append(spot_row(zero_density(runs), dsmc, "n -> 0"))
+    elif len(runs) > 2:
+        raise ValueError("a spot check has one or two EDMD densities")
+    return rows
+
+
+def spot_row(edmd: dict, dsmc: dict, estimate: str) -> dict:
     """One spot check: EDMD and the DSMC map point beside it, z = (EDMD - DSMC)/combined SE."""
     from hcs_tracer.cmd_compare import z_score
 
-    row = {"alpha": edmd["alpha"], "alpha0": edmd["alpha0"], "mass_ratio": edmd["mass_ratio"],
-           "size_ratio": edmd["size_ratio"], "particles": edmd["parameters"]["particles"],
-           "density": edmd["parameters"]["density"], "tracers": edmd["tracers"],
+    row = {"estimate": estimate, "alpha": edmd["alpha"], "alpha0": edmd["alpha0"],
+           "mass_ratio": edmd["mass_ratio"], "size_ratio": edmd["size_ratio"],
+           "particles": edmd["parameters"]["particles"], "density": edmd["density"],
+           "tracers": edmd["tracers"],
            "box_over_critical_length": edmd["box_length"] / edmd["critical_length"],
            "collisions_per_tracer": edmd["collisions_per_tracer"],
            "tracer_collisions": edmd["tracer_collisions"], "replicas": edmd["replicas"],
@@ -196,13 +245,10 @@ def spot_row(edmd: dict, dsmc: dict) -> dict:
            "omega_theory": edmd["theory"]["perseverance"],
            "clustering_warning": edmd.get("clustering_warning"),
            "core_seconds": edmd.get("core_seconds")}
-    for name, key, k in (("c2/c1", "ratios", 0), ("c3/c2", "ratios", 1),
-                         ("temperature_ratio", "temperature_ratio", None)):
+    for name, key, k in SPOT_QUANTITIES:
         pairs = []
         for sim, s in (("edmd", edmd), ("dsmc", dsmc)):
-            v, e = s[key], s[key + "_se"]
-            if k is not None:
-                v, e = v[k], e[k]
+            v, e = _value(s, key, k)
             row[f"{sim}_{name}"], row[f"{sim}_{name}_se"] = v, e
             pairs += [v, e]
         # no z for T0/T when EDMD's tracer is a gas particle: there it is 1 by construction
@@ -227,45 +273,44 @@ def _warm_up():
                quiet=True, gas_particles=200, max_lag=16, msd_max_collisions=16)
 
 
-def run_map(grid, run, stores, workers, quiet) -> tuple[list, dict]:
-    """The DSMC map through one hcs-tracer sweep per sigma0/sigma; (summaries, cost)."""
-    from hcs_tracer.sweep import load_config, run_sweep
-
-    alphas, masses, sizes = grid
-    os.makedirs(stores, exist_ok=True)
-    summaries, computed, tasks = [], 0, 0
-    for s0 in sizes:
-        path = os.path.join(stores, f"dsmc_s{_label(s0)}.toml")
-        with open(path, "w") as fh:
-            fh.write(sweep_config(s0, alphas, masses, run, f"dsmc_s{_label(s0)}.sweep"))
-        if not quiet:
-            print(f"DSMC sigma0/sigma = {s0:g}: {os.path.basename(path)}", flush=True)
-        res = run_sweep(load_config(path), workers=workers, quiet=quiet,
-                        command=" ".join(sys.argv))
-        summaries += res["summaries"]
-        computed += res["computed"]
-        tasks += res["tasks"]
-    return summaries, {"tasks": tasks, "tasks_computed": computed}
-
-
-def run_spots(spots, run, stores, workers, quiet) -> tuple[list, int]:
-    """The EDMD spot checks, one single-point hcs-tracer sweep each; (summaries, tasks run)."""
+def run_sweeps(configs, stores, workers, quiet) -> dict:
+    """Each (name, TOML text) as an hcs-tracer sweep with its store under ``stores``;
+    {"summaries": all point summaries in order, "tasks": replica tasks, "computed": run now}."""
     from hcs_tracer.sweep import load_config, run_sweep
 
     os.makedirs(stores, exist_ok=True)
-    out, computed = [], 0
-    for spot in spots:
-        name = f"edmd_a{_label(spot[0])}_m{_label(spot[1])}_s{_label(spot[2])}"
+    out = {"summaries": [], "tasks": 0, "computed": 0}
+    for name, text in configs:
         path = os.path.join(stores, name + ".toml")
         with open(path, "w") as fh:
-            fh.write(spot_config(spot, run, name + ".sweep"))
+            fh.write(text)
         if not quiet:
-            print(f"EDMD spot check {name}", flush=True)
+            print(f"sweep {os.path.basename(path)}", flush=True)
         res = run_sweep(load_config(path), workers=workers, quiet=quiet,
                         command=" ".join(sys.argv))
-        out += res["summaries"]
-        computed += res["computed"]
-    return out, computed
+        out["summaries"] += res["summaries"]
+        out["tasks"] += res["tasks"]
+        out["computed"] += res["computed"]
+    return out
+
+
+def map_configs(grid, run) -> list:
+    """(name, TOML text) of the DSMC sweep of each sigma0/sigma."""
+    alphas, masses, sizes = grid
+    names = [f"dsmc_s{_label(s0)}" for s0 in sizes]
+    return [(n, sweep_config(s0, alphas, masses, run, n + ".sweep"))
+            for n, s0 in zip(names, sizes)]
+
+
+def spot_configs(spots, run) -> list:
+    """(name, TOML text) of each EDMD spot check at each of its densities."""
+    out = []
+    for spot in spots:
+        a, m, s, _, densities = spot
+        for n in densities:
+            name = f"edmd_a{_label(a)}_m{_label(m)}_s{_label(s)}_n{_label(n)}"
+            out.append((name, spot_config(spot, n, run, name + ".sweep")))
+    return out
 
 
 # ------------------------------------------------------------------ figure
@@ -299,11 +344,11 @@ def draw(rows, spots, path, title):
     vmax = max(0.02, float(np.ceil(np.nanmax(np.abs(dev)) / 0.005) * 0.005))
     vmax = min(vmax, 0.04)   # beyond, the colour saturates (the bar says so)
     norm = TwoSlopeNorm(vcenter=0.0, vmin=-vmax, vmax=vmax)
-    fig = Figure(figsize=(15.5, 7.4))
+    fig = Figure(figsize=(15.5, 7.8 + 0.2 * len(spots)))
     FigureCanvasAgg(fig)
     gs = fig.add_gridspec(2, len(sizes) + 1, width_ratios=[1] * len(sizes) + [0.05],
-                          height_ratios=[1.0, 0.3], hspace=0.25, wspace=0.12,
-                          left=0.05, right=0.93, top=0.85, bottom=0.02)
+                          height_ratios=[1.0, 0.04 + 0.06 * len(spots)], hspace=0.22, wspace=0.12,
+                          left=0.05, right=0.93, top=0.87, bottom=0.02)
     mesh = None
     for i, s0 in enumerate(sizes):
         ax = fig.add_subplot(gs[0, i])
@@ -326,7 +371,7 @@ def draw(rows, spots, path, title):
         tm = [r for r in sub if r["temperature_miss"]]
         ax.scatter([r["alpha"] for r in tm], [math.log10(r["mass_ratio"]) for r in tm],
                    marker="o", facecolors="none", edgecolors="k", s=110, lw=1.2, zorder=4)
-        for sp in spots:
+        for sp in final_spots(spots):
             if sp["size_ratio"] != s0:
                 continue
             y = math.log10(sp["mass_ratio"])
@@ -363,32 +408,46 @@ def draw(rows, spots, path, title):
     tab = fig.add_subplot(gs[1, :])
     tab.axis("off")
     if spots:
-        def pm(v, e, nd=4):
-            return "—" if v is None else f"{v:.{nd}f} ± {e:.{nd}f}"
-
-        def zz(z):
-            return "—" if z is None else f"{z:+.2f}"
-
-        cells = [[f"{s['alpha']:g}", f"{s['mass_ratio']:g}", f"{s['size_ratio']:g}",
-                  f"{s['omega_theory']:.4f}", f"{s['tracers']} of {s['particles']}",
-                  f"{s['box_over_critical_length']:.2f}",
-                  pm(s["edmd_c2/c1"], s["edmd_c2/c1_se"]), pm(s["dsmc_c2/c1"], s["dsmc_c2/c1_se"]),
-                  zz(s["z_c2/c1"]), zz(s["z_c3/c2"]),
-                  pm(s["edmd_temperature_ratio"], s["edmd_temperature_ratio_se"], 3),
-                  pm(s["dsmc_temperature_ratio"], s["dsmc_temperature_ratio_se"], 3),
-                  zz(s["z_temperature_ratio"])]
-                 for s in spots]
-        cols = ["α = α0", "m0/m", "σ0/σ", "Ω", "tracers", "L/L_c", "c2/c1 EDMD",
-                "c2/c1 DSMC", "z c2/c1", "z c3/c2", "T0/T EDMD", "T0/T DSMC", "z T0/T"]
+        cols, cells = spot_table(spots)
         t = tab.table(cellText=cells, colLabels=cols, loc="upper center", cellLoc="center")
         t.auto_set_font_size(False)
         t.set_fontsize(8.5)
-        t.scale(1.0, 1.25)
-        tab.set_title(f"EDMD spot checks at nσ³ = {spots[0]['density']:g} "
-                      "(z = (EDMD − DSMC)/combined SE; EDMD is a real gas, so z also holds "
-                      "its O(n) Enskog shift)", fontsize=9)
+        t.auto_set_column_width(list(range(len(cols))))
+        t.scale(1.1, 1.15)
+        tab.set_title("EDMD spot checks (z = (EDMD − DSMC)/combined SE; at one density EDMD's "
+                      "real gas carries an O(n) Enskog shift, n → 0: linear extrapolation from "
+                      "two densities; stars show the last row of each point)", fontsize=9)
     fig.savefig(path, dpi=110)
     return path
+
+
+def final_spots(spots) -> list:
+    """The row compared of each spot check: n -> 0 where there are two densities."""
+    last = {}
+    for s in spots:
+        last[(s["alpha"], s["mass_ratio"], s["size_ratio"])] = s
+    return list(last.values())
+
+
+def spot_table(spots):
+    """(column labels, rows of cell texts) of the spot checks, for the figure and the report."""
+    def pm(v, e, nd=4):
+        return "—" if v is None else f"{v:.{nd}f} ± {e:.{nd}f}"
+
+    def zz(z):
+        return "—" if z is None else f"{z:+.2f}"
+
+    cols = ["α = α0", "m0/m", "σ0/σ", "Ω", "EDMD", "tracers / N", "L/L_c", "c2/c1 EDMD",
+            "c2/c1 DSMC", "z c2/c1", "z c3/c2", "T0/T EDMD", "T0/T DSMC", "z T0/T"]
+    cells = [[f"{s['alpha']:g}", f"{s['mass_ratio']:g}", f"{s['size_ratio']:g}",
+              f"{s['omega_theory']:.4f}", s["estimate"].replace("->", "→"),
+              f"{s['tracers']} / {s['particles']}", f"{s['box_over_critical_length']:.2f}",
+              pm(s["edmd_c2/c1"], s["edmd_c2/c1_se"]), pm(s["dsmc_c2/c1"], s["dsmc_c2/c1_se"]),
+              zz(s["z_c2/c1"]), zz(s["z_c3/c2"]),
+              pm(s["edmd_temperature_ratio"], s["edmd_temperature_ratio_se"], 3),
+              pm(s["dsmc_temperature_ratio"], s["dsmc_temperature_ratio_se"], 3),
+              zz(s["z_temperature_ratio"])] for s in spots]
+    return cols, cells
 
 
 # ------------------------------------------------------------------ report
@@ -419,21 +478,10 @@ def report_md(rows, spots, meta) -> str:
                                f"{100 * r['temperature_ratio_miss']:+.1f} %"
                                for r in sub if r["temperature_miss"]) or "none"), ""]
     if spots:
-        lines += ["## EDMD spot checks", "",
-                  "| alpha = alpha0 | m0/m | sigma0/sigma | Omega | tracers / N | L/L_c | "
-                  "c2/c1 EDMD | c2/c1 DSMC | z | c3/c2 z | T0/T EDMD | T0/T DSMC | z |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-        for s in spots:
-            z3 = "—" if s["z_c3/c2"] is None else f"{s['z_c3/c2']:+.2f}"
-            zt = "—" if s["z_temperature_ratio"] is None else f"{s['z_temperature_ratio']:+.2f}"
-            lines.append(
-                f"| {s['alpha']:g} | {s['mass_ratio']:g} | {s['size_ratio']:g} | "
-                f"{s['omega_theory']:.4f} | {s['tracers']} / {s['particles']} | "
-                f"{s['box_over_critical_length']:.2f} | {s['edmd_c2/c1']:.4f} ± "
-                f"{s['edmd_c2/c1_se']:.4f} | {s['dsmc_c2/c1']:.4f} ± {s['dsmc_c2/c1_se']:.4f} | "
-                f"{s['z_c2/c1']:+.2f} | {z3} | {s['edmd_temperature_ratio']:.4f} ± "
-                f"{s['edmd_temperature_ratio_se']:.4f} | {s['dsmc_temperature_ratio']:.4f} ± "
-                f"{s['dsmc_temperature_ratio_se']:.4f} | {zt} |")
+        cols, cells = spot_table(spots)
+        lines += ["## EDMD spot checks", "", "| " + " | ".join(cols) + " |",
+                  "|" + "---|" * len(cols)]
+        lines += ["| " + " | ".join(c) + " |" for c in cells]
         lines.append("")
     lines += ["All numbers: " + ", ".join(f"`{f}`" for f in meta["csv"]) + "."]
     return "\n".join(lines) + "\n"
@@ -444,6 +492,42 @@ def write_csv(path, rows, fields):
         w = csv.DictWriter(fh, fieldnames=fields)
         w.writeheader()
         w.writerows(rows)
+
+
+def record_cost(stores, part, computed, cpu, wall, load) -> list:
+    """Append one invocation's cost to <stores>/cost.json (if it computed anything); all entries.
+
+    A resumed map is the sum of the invocations that computed its records, so the cost of
+    the stores is kept with them, not with the last invocation (which may compute nothing).
+    """
+    import json
+
+    path = os.path.join(stores, "cost.json")
+    entries = json.load(open(path)) if os.path.exists(path) else []
+    if computed:
+        entries.append({"part": part, "tasks_computed": computed, "cpu_seconds": cpu,
+                        "wall_seconds": wall, "load_average": list(load),
+                        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                        "command": " ".join(sys.argv)})
+        with open(path, "w") as fh:
+            json.dump(entries, fh, indent=1)
+    return [e for e in entries if e["part"] == part]
+
+
+def cost_note(entries, tasks, points) -> str:
+    """What the records of a part cost: CPU and wall seconds, load, CPU per point."""
+    if not entries:
+        return "no record computed (the stores held them)"
+    cpu = sum(e["cpu_seconds"] for e in entries)
+    wall = sum(e["wall_seconds"] for e in entries)
+    done = sum(e["tasks_computed"] for e in entries)
+    loads = [x for e in entries for x in e["load_average"]]
+    note = (f"{done} of {tasks} replica tasks computed in {len(entries)} run(s), {wall:.0f} s "
+            f"wall, {cpu:.0f} CPU s (load average {min(loads):.1f}-{max(loads):.1f})")
+    if done >= tasks:
+        note += (f": {cpu / points:.2f} CPU s a point, ~{cpu / 2 / 60:.1f} min on 2 idle "
+                 "cores")
+    return note
 
 
 def main(argv=None):
@@ -466,44 +550,41 @@ def main(argv=None):
     t0, c0 = time.perf_counter(), _cpu_seconds()
     _warm_up()
     try:
-        summaries, cost = run_map(map_grid(args.quick), DSMC_RUN[mode], stores, args.workers,
-                                  args.quiet)
+        res = run_sweeps(map_configs(map_grid(args.quick), DSMC_RUN[mode]), stores,
+                         args.workers, args.quiet)
     except ValueError as exc:   # a store holding another run's records
         print(f"omega_map.py: {exc}; or give this run its own --out", file=sys.stderr)
         return 2
-    map_wall, map_cpu = time.perf_counter() - t0, _cpu_seconds() - c0
+    summaries = res["summaries"]
+    dsmc_cost = record_cost(stores, "dsmc", res["computed"], _cpu_seconds() - c0,
+                            time.perf_counter() - t0, (load0[0], os.getloadavg()[0]))
     rows = [map_row(s) for s in summaries]
-    spots, spot_tasks, spot_wall, spot_cpu = [], 0, 0.0, 0.0
+    spots, notes = [], [f"DSMC map: {cost_note(dsmc_cost, res['tasks'], len(rows))}"]
     if not args.no_edmd:
+        load1 = os.getloadavg()
         t1, c1 = time.perf_counter(), _cpu_seconds()
         try:
-            edmd, spot_tasks = run_spots(SPOT_CHECKS[mode], EDMD_RUN[mode], stores,
-                                         args.workers, args.quiet)
+            res = run_sweeps(spot_configs(SPOT_CHECKS[mode], EDMD_RUN[mode]), stores,
+                             args.workers, args.quiet)
         except ValueError as exc:
             print(f"omega_map.py: {exc}; or give this run its own --out", file=sys.stderr)
             return 2
-        spot_wall, spot_cpu = time.perf_counter() - t1, _cpu_seconds() - c1
+        edmd = res["summaries"]
+        edmd_cost = record_cost(stores, "edmd", res["computed"], _cpu_seconds() - c1,
+                                time.perf_counter() - t1, (load1[0], os.getloadavg()[0]))
+        notes.append(f"EDMD spot checks: {cost_note(edmd_cost, res['tasks'], len(edmd))}")
         by_point = {(s["alpha"], s["mass_ratio"], s["size_ratio"]): s for s in summaries}
-        spots = [spot_row(e, by_point[(e["alpha"], e["mass_ratio"], e["size_ratio"])])
-                 for e in edmd]
-    load1 = os.getloadavg()
+        for a, m, s, _, _ in SPOT_CHECKS[mode]:
+            spots += spot_rows([e for e in edmd if (e["alpha"], e["mass_ratio"],
+                                                    e["size_ratio"]) == (a, m, s)],
+                               by_point[(a, m, s)])
     run = DSMC_RUN[mode]
-    n_pts = len(rows)
-    per_point = cost["tasks_computed"] / max(cost["tasks"], 1) * n_pts
-    cpu_note = (f"this run computed {cost['tasks_computed']} of {cost['tasks']} replica tasks "
-                f"({per_point:.0f} points' worth) in {map_wall:.0f} s wall and {map_cpu:.0f} CPU s"
-                + (f" ({map_cpu / per_point:.2f} CPU s per point; on 2 idle cores the map takes "
-                   f"~{map_cpu / 2 / 60:.1f} min)" if per_point >= 1 else "")
-                + f", load average {load0[0]:.1f} at the start and {load1[0]:.1f} at the end")
-    if spots:
-        cpu_note += (f"; EDMD spot checks: {spot_tasks} replica tasks in {spot_wall:.0f} s wall, "
-                     f"{spot_cpu:.0f} CPU s")
     header = (f"hcs-tracer {__version__}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
-              f"command `validation/omega_map.py{' --quick' if args.quick else ''}`; {n_pts} "
-              f"DSMC points, {run['tracer_collisions']:,} counted tracer collisions and "
-              f"{run['replicas']} replicas a point, {run['gas_particles']} gas particles and "
-              f"{run['tracers']} tracers a replica, K from Omega (16..192), seed {run['seed']}; "
-              f"{cpu_note}.")
+              f"command `validation/omega_map.py{' --quick' if args.quick else ''}`; "
+              f"{len(rows)} DSMC points, {run['tracer_collisions']:,} counted tracer collisions "
+              f"and {run['replicas']} replicas a point, {run['gas_particles']} gas particles and "
+              f"{run['tracers']} tracers a replica, K from Omega (16..192), seed {run['seed']}. "
+              + ". ".join(notes) + ".")
     csv_path = os.path.join(args.out, stem + ".csv")
     write_csv(csv_path, rows, CSV_FIELDS)
     written = [os.path.basename(csv_path)]
@@ -511,7 +592,7 @@ def main(argv=None):
         spot_path = os.path.join(args.out, stem + "_edmd.csv")
         write_csv(spot_path, spots, SPOT_FIELDS)
         written.append(os.path.basename(spot_path))
-    title = (f"Perseverance Ω (Eq. Omegafinal) against DSMC: {n_pts} points, "
+    title = (f"Perseverance Ω (Eq. Omegafinal) against DSMC: {len(rows)} points, "
              f"{run['tracer_collisions']:.0e} tracer collisions and {run['replicas']} replicas "
              f"each (hcs-tracer {__version__}, validation/omega_map.py"
              f"{' --quick' if args.quick else ''})")
