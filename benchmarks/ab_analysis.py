@@ -11,7 +11,8 @@ every round. It prints per variant the minimum and median ns per event and the m
 quartiles of the ratio to the first variant over the rounds. Also printed: a hash of its totals,
 so a change meant to be bit-identical can be checked in the same run. Rows are
 `bench_analysis.synthetic_chunk` rows (random tracer per row), chunks of 10^5, K = 64,
-N_max = 64, as the issue's benchmark. Nothing is saved: it prints a comparison, not a figure.
+N_max = 64, the target case of bench_analysis.py. Nothing is saved: it prints a comparison,
+not a figure.
 """
 
 from __future__ import annotations
@@ -63,8 +64,9 @@ def main(argv=None) -> int:
     variants = {}
     for spec in a.variants:
         name, sep, path = spec.partition("=")
-        if not sep or not name.isidentifier() or not (Path(path) / "_kernels.py").is_file():
-            p.error(f"{spec!r}: expected NAME=DIR with DIR an analysis package (with _kernels.py)")
+        if not sep or not name.isidentifier() or not (Path(path) / "accumulator.py").is_file():
+            p.error(f"{spec!r}: expected NAME=DIR with DIR an analysis package "
+                    f"(with accumulator.py)")
         variants[name] = Path(path).resolve()
     if len(variants) < 2:
         p.error("give at least two variants")

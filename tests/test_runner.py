@@ -1,11 +1,11 @@
-"""The replica runner and run files (hcs_tracer.replicas, hcs_tracer.store)."""
+"""The replica runner and run files (hcs_tracer.pool, hcs_tracer.store)."""
 
 
 import numpy as np
 import pytest
 
 from hcs_tracer import __version__
-from hcs_tracer.replicas import replica_seeds, run_replicas
+from hcs_tracer.pool import replica_seeds, run_replicas
 from hcs_tracer.store import RunFile, read_run
 
 
@@ -60,7 +60,8 @@ def test_run_file_round_trip(tmp_path):
     assert out["parameters"] == params and out["units"] == {"length": "l"}
     assert out["package_version"] == __version__
     assert out["replicas"] == [{"index": 0, "seed": 5, "scalars": {"temperature_ratio": 0.99},
-                                "has_analysis": False}]
+                                "has_analysis": False, "results": {}}]
+    assert out["summary_results"] == {}  # no c_k in this summary: no datasets
     assert out["summary"]["ratios"][0] == 0.5 and np.isnan(out["summary"]["ratios"][1])
 
 

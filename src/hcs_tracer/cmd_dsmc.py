@@ -56,7 +56,7 @@ def build_parameters(args):
     Every check of the command (a UsageError names the option), so ``hcs-tracer
     sweep`` refuses a point for the same reasons ``hcs-tracer dsmc`` would.
     """
-    from dsmc.replicas import point_parameters
+    from dsmc import point_parameters
 
     alpha0 = check_point_and_run(args)
     options = {name: getattr(args, name) for name in OPTIONS}
@@ -68,16 +68,25 @@ def build_parameters(args):
         params = point_parameters(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
                                   tracer_collisions=total, replicas=args.replicas, **options)
     except ValueError as exc:
-        raise UsageError(in_option_names(str(exc), (*OPTIONS, "tracer_collisions"))) from None
+        raise UsageError(in_option_names(str(exc), (*OPTIONS, "tracer_collisions", "mass_ratio",
+                                                    "size_ratio"))) from None
     return params, total, options
 
 
 def run(args) -> int:
-    from hcs_tracer.points import dsmc_point
+    from hcs_tracer.points import dsmc_point, dsmc_task
 
     from analysis.json_values import json_text
 
+    from .budget import check_memory, check_run_time
+    from .outputs import check_outputs
+
     params, total, options = build_parameters(args)
+    check_outputs({"--output": args.output}, force=args.force)
+    task, _ = dsmc_task(params, total, args.replicas)
+    check_memory([("dsmc", params, args.replicas)], workers=args.workers)
+    check_run_time([("dsmc", task.expected_work(), args.replicas)], workers=args.workers,
+                   quiet=args.quiet, what="hcs-tracer dsmc", kept_in=args.output)
     out = dsmc_point(params.alpha, params.alpha0, params.mass_ratio, params.size_ratio,
                      tracer_collisions=total, replicas=args.replicas, seed=args.seed,
                      workers=args.workers, quiet=args.quiet, output=args.output,
