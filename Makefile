@@ -39,6 +39,7 @@ validate: $(STAMP)
 	$(BIN)/python validation/table1_disks.py --quick
 	$(BIN)/python validation/paper_figures.py --quick --quiet
 	$(BIN)/python validation/msd_all_time.py --quick
+	$(BIN)/python validation/failure_map.py --quick
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache
