@@ -157,7 +157,7 @@ def test_quick_map_end_to_end_and_resumed(tmp_path):
     argv = ["--quick", "--quiet", "--workers", "2", "--out", str(tmp_path)]
     assert om.main(argv) == 0
     assert (tmp_path / "omega_map_quick.png").stat().st_size > 20_000
-    rows = list(csv.DictReader(open(tmp_path / "omega_map_quick.csv")))
+    rows = list(csv.DictReader((tmp_path / "omega_map_quick.csv").read_text().splitlines()))
     alphas, masses, sizes = om.map_grid(quick=True)
     assert len(rows) == len(alphas) * len(masses) * len(sizes)
     for r in rows:
@@ -173,7 +173,7 @@ def test_quick_map_end_to_end_and_resumed(tmp_path):
             assert abs(float(r["temperature_ratio"]) - 1.0) < (
                 4 * float(r["temperature_ratio_se"]) + 0.015)
             assert abs(float(r["c2/c1"]) - 0.4124) < 4 * float(r["c2/c1_se"]) + 0.003
-    spots = list(csv.DictReader(open(tmp_path / "omega_map_quick_edmd.csv")))
+    spots = list(csv.DictReader((tmp_path / "omega_map_quick_edmd.csv").read_text().splitlines()))
     assert [s["estimate"] for s in spots] == ["n = 0.01", "n = 0.02", "n -> 0"]
     assert all(math.isfinite(float(s["z_c2/c1"])) for s in spots)
     # a rerun computes nothing: every record is in the stores

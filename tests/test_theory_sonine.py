@@ -1,6 +1,7 @@
 """theory: Sonine approximations to tracer diffusion (App. C) and the summary record."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -89,3 +90,17 @@ def test_summary_record():
         theory.summary([0.5, 0.6], 0.5, 1, 1)
     with pytest.raises(ValueError, match="kappa"):
         theory.summary(0.5, 0.5, 1, 1, kappa=0)
+
+
+def test_effective_free_path_is_nan_without_a_warning_where_the_sonine_d_is_not_positive():
+    # alpha = alpha0 = 0.05, m0/m = 10: Eq. (c5)'s correction is negative, so D~[2] < 0 while
+    # D~[1] > 0; the free path sqrt(2 d D~ Upsilon beta m/m0) exists for order 1 only
+    p = (0.05, 0.05, 10.0, 1.0)
+    assert theory.sonine_correction(*p) < 0 < theory.diffusion_sonine1(*p)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert np.isnan(theory.effective_free_path_sonine(*p, order=2))
+        assert theory.effective_free_path_sonine(*p, order=1) > 0
+        both = theory.effective_free_path_sonine([0.05, 0.8], [0.05, 0.8], [10.0, 1.0], 1.0, order=2)
+    assert np.isnan(both[0]) and both[1] == theory.effective_free_path_sonine(0.8, 0.8, 1.0, 1.0,
+                                                                               order=2)

@@ -503,7 +503,10 @@ def record_cost(stores, part, computed, cpu, wall, load) -> list:
     import json
 
     path = os.path.join(stores, "cost.json")
-    entries = json.load(open(path)) if os.path.exists(path) else []
+    entries = []
+    if os.path.exists(path):
+        with open(path) as f:
+            entries = json.load(f)
     if computed:
         entries.append({"part": part, "tasks_computed": computed, "cpu_seconds": cpu,
                         "wall_seconds": wall, "load_average": list(load),

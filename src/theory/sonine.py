@@ -112,6 +112,9 @@ def diffusion_sonine1(alpha, alpha0, mass_ratio, size_ratio, *, chi=1.0, chi0=1.
 
     The prefactor is pi/8 for spheres, 2/pi for disks.  Elastic self-diffusion:
     D~ = 3 pi/16 (spheres), 2/pi (disks), i.e. D = d T/(2 m nu).
+    Where nu_a* <= zeta*/2 (heavy tracers at strong inelasticity) the tracer's MSD grows
+    faster than t in the HCS and no diffusion coefficient exists: D~ is then negative or
+    infinite, which this function returns as computed.
     """
     kw = dict(chi=chi, chi0=chi0, dimension=dimension)
     f = sonine_frequencies(alpha, alpha0, mass_ratio, size_ratio, **kw)
@@ -186,7 +189,10 @@ def effective_free_path_sonine(alpha, alpha0, mass_ratio, size_ratio, *, order=1
     printed Eq. (ell2lambdaKTb) lacks (see the module docstring); equal for
     m0 = m.  ``as_printed=True`` returns the literal 2d D~ Upsilon beta.
     order : 1 or 2, the Sonine approximation of D~ (Eqs. c1, c4).
-    Returns the ratio l_e/l0 (not squared), as plotted in Figs. 10-11.
+    Returns the ratio l_e/l0 (not squared), as plotted in Figs. 10-11; nan where the D~ of
+    that order is <= 0: the first Sonine D~ where nu_a* <= zeta*/2 (see
+    :func:`diffusion_sonine1`), the second also where its correction (Eq. c5) is negative
+    (heavy tracers at alpha near 0, e.g. alpha = alpha0 = 0.05, m0/m = 10).
     """
     d = check_dimension(dimension)
     args = (alpha, alpha0, mass_ratio, size_ratio)
@@ -195,7 +201,9 @@ def effective_free_path_sonine(alpha, alpha0, mass_ratio, size_ratio, *, order=1
     ups = np.asarray(upsilon(*args, **kw))
     b = np.asarray(beta(*args, **kw))
     mass = 1.0 if as_printed else np.asarray(mass_ratio, dtype=float)
-    return scalar_or_array(np.sqrt(2.0 * d * dt * ups * b / mass))
+    square = 2.0 * d * dt * ups * b / mass
+    with np.errstate(invalid="ignore"):
+        return scalar_or_array(np.where(square > 0, np.sqrt(square), np.nan))
 
 
 def effective_free_path_random_walk(alpha, alpha0, mass_ratio, size_ratio, kappa=1.0, *,
