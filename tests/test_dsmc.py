@@ -32,18 +32,20 @@ def _draw_unit_vectors(rng, n):
 
 
 @numba.njit(cache=True)
-def _gas_collision(gv, i, j, half_1pa, rng):
-    """One gas collision with the kernel's rule; also returns the e it drew."""
+def _gas_collision(gv, i, j, half_1pa, rng, disks=False):
+    """One gas collision with the kernel's rule; also returns what it drew: the unit vector e
+    of spheres and the uniform u of disks (the rule's next draws from this state)."""
     st = rng[0]
     gs = np.sqrt((gv ** 2).sum(axis=1))
     gx = gv[i, 0] - gv[j, 0]
     gy = gv[i, 1] - gv[j, 1]
     gz = gv[i, 2] - gv[j, 2]
     gn = math.sqrt(gx * gx + gy * gy + gz * gz)
-    ex, ey, ez, _ = K._unit_vector(st)  # the draw the rule will make from this state
-    de2, smax, st = K._gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st)
+    ex, ey, ez, _ = K._unit_vector(st)
+    u, _ = K._uniform(st)
+    de2, smax, st = K._gas_collide(gv, gs, i, j, gx, gy, gz, gn, half_1pa, st, disks)
     rng[0] = st
-    return np.array([ex, ey, ez]), de2
+    return np.array([ex, ey, ez]), u, de2
 
 
 def test_rng_is_seeded_and_uniform():
@@ -78,7 +80,7 @@ def test_gas_collision_is_the_app_b_rule(alpha):
     rng = K.seed_rng(11)
     v = np.array([[0.3, -1.2, 0.5], [-0.7, 0.4, 1.1], [0.0, 0.0, 0.0]])
     gv = v.copy()
-    e, de2 = _gas_collision(gv, 0, 1, 0.5 * (1 + alpha), rng)
+    e, _, de2 = _gas_collision(gv, 0, 1, 0.5 * (1 + alpha), rng)
     g = v[0] - v[1]
     sigma = (g / np.linalg.norm(g) - e) / np.linalg.norm(g / np.linalg.norm(g) - e)
     assert sigma @ g > 0
@@ -91,7 +93,9 @@ def test_gas_collision_is_the_app_b_rule(alpha):
 
 
 @numba.njit(cache=True)
-def _tracer_collision(v_tracer, v_gas, mu_1pa0, lam, w, rng):
+def _tracer_collision(v_tracer, v_gas, mu_1pa0, lam, w, rng, disks=False):
+    """One tracer collision with the kernel's rule, its event, and what it drew (as
+    _gas_collision)."""
     st = rng[0]
     tu = v_tracer.reshape(1, 3) / lam
     ts = np.array([math.sqrt((tu ** 2).sum())])
@@ -102,12 +106,16 @@ def _tracer_collision(v_tracer, v_gas, mu_1pa0, lam, w, rng):
     ev_pos = np.zeros((1, 3))
     ev_pre = np.zeros((1, 3))
     ev_post = np.zeros((1, 3))
+    ev_clock = np.zeros(1)
     g = v_tracer - v_gas
     gn = math.sqrt((g ** 2).sum())
     ex, ey, ez, _ = K._unit_vector(st)
+    u, _ = K._uniform(st)
     s, st = K._tracer_collide(0, g[0], g[1], g[2], gn, tu, ts, tpos, tw, lam, w, 7.0, mu_1pa0, st,
-                              True, 0, ev_t, ev_time, ev_pos, ev_pre, ev_post, 1.0)
-    return np.array([ex, ey, ez]), ev_pos[0], ev_pre[0], ev_post[0], tu[0] * lam, s * lam
+                              True, 0, ev_t, ev_time, ev_pos, ev_pre, ev_post, 1.0, ev_clock,
+                              disks)
+    return (np.array([ex, ey, ez]), u, ev_pos[0], ev_pre[0], ev_post[0], tu[0] * lam, s * lam,
+            ev_clock[0])
 
 
 @pytest.mark.parametrize("alpha0, mass_ratio, lam", [(1.0, 1.0, 1.0), (0.6, 2.5, 3.0), (0.3, 0.2, 1e-3)])
@@ -115,8 +123,8 @@ def test_tracer_collision_is_eq_a1(alpha0, mass_ratio, lam):
     v1 = np.array([0.8, -0.1, 0.4])
     v = np.array([-0.3, 0.9, -0.6])
     mu = 1 / (1 + mass_ratio)
-    e, pos, pre, post, stored, speed = _tracer_collision(v1, v, mu * (1 + alpha0), lam, 2.25,
-                                                         K.seed_rng(5))
+    e, _, pos, pre, post, stored, speed, clock = _tracer_collision(v1, v, mu * (1 + alpha0),
+                                                                   lam, 2.25, K.seed_rng(5))
     g = v1 - v
     ghat = g / np.linalg.norm(g)
     sigma = (ghat - e) / np.linalg.norm(ghat - e)
@@ -127,6 +135,7 @@ def test_tracer_collision_is_eq_a1(alpha0, mass_ratio, lam):
     assert speed == pytest.approx(np.linalg.norm(v2), rel=1e-12)
     # the tracer moved with its stored (epoch-unit) velocity v1/lam over dW = 2.25 - 0.25
     assert np.allclose(pos, np.array([1.0, 2.0, 3.0]) + v1 / lam * 2.0, rtol=1e-13)
+    assert clock == 2.25   # the event's physical (epoch-unit) time
 
 
 # ------------------------------------------------------------ the process
@@ -286,6 +295,10 @@ def test_blocked_variant_runs_and_agrees():
     (dict(gas_particles=10), "gas_particles"), (dict(dt=-1.0), "dt"),
     (dict(alpha=np.array([0.7, 0.8])), "alpha must be a single number"),
     (dict(mass_ratio=float("nan")), "mass_ratio must not be NaN"),
+    # beyond the simulated range: a division by zero (no gas collision in a whole run) or a
+    # kernel call that never returns (a step of 1e-300 mean free times) before these checks
+    (dict(size_ratio=1e18), r"size_ratio \(sigma0/sigma\) must lie in \[0.001, 1000\]"),
+    (dict(mass_ratio=1e-300), r"mass_ratio \(m0/m\) must lie in"), (dict(dt=1e-300), "dt"),
 ])
 def test_bad_parameters_name_the_parameter(bad, name):
     kw = dict(alpha=0.8, alpha0=0.8)
@@ -384,19 +397,24 @@ def test_frozen_tracers_leave_the_speed_bound_so_the_active_ones_keep_colliding(
 @pytest.mark.parametrize("alpha, mass_ratio, size_ratio", [(0.8, 1.0, 1.0), (0.5, 6.0, 0.5),
                                                            (0.9, 0.1, 2.0)])
 def test_progress_counts_every_collision_and_the_estimate_is_close(alpha, mass_ratio, size_ratio):
-    # the bar's units are collisions of any kind, both transients included: the reported sum
-    # must equal the run's own counters exactly, and the up-front estimate must be close
-    # enough (25 %) for an ETA that is sane from the start
+    # the bar's units are collisions of any kind, both transients included, those of the
+    # gas-alone transient at the weight GAS_ONLY_WORK: the reported sum must equal the run's
+    # own counters so weighted, and the up-front estimate must be close enough (25 %) for an
+    # ETA that is sane from the start
     from dsmc import expected_collisions
+    from dsmc.simulation import GAS_ONLY_WORK
 
     p = DSMCParameters(alpha, alpha, mass_ratio, size_ratio, gas_particles=2000, tracers=500,
                        max_lag=8, msd_max_collisions=16)
     reported = []
     res = simulate(p, seed=3, tracer_collisions=40_000, progress=reported.append)
     s = res.scalars
+    gas_only = math.ceil(p.equilibration * p.gas_particles / 2)
+    assert s["equilibration_gas_collisions"] >= gas_only
     done = (s["gas_collisions"] + s["counted_tracer_collisions"]
-            + s["equilibration_gas_collisions"] + s["equilibration_tracer_collisions"])
-    assert sum(reported) == done
+            + s["equilibration_gas_collisions"] + s["equilibration_tracer_collisions"]
+            - (1 - GAS_ONLY_WORK) * gas_only)
+    assert sum(reported) == pytest.approx(done, rel=1e-12)
     assert len(reported) > 3 and min(reported) >= 0
     assert expected_collisions(p, 40_000) == pytest.approx(done, rel=0.25)
 
@@ -407,14 +425,15 @@ def test_kernel_arguments_follow_the_kernel_signatures():
     p = DSMCParameters(alpha=0.8, alpha0=0.7, gas_particles=200, tracers=10)
     st = DSMCSimulation(p, 1).state
     ev = CollisionEvents.empty(8)
+    clock = np.zeros(8)
     want = dict(gv=st.gas_velocity, gs=st.gas_speed, tu=st.tracer_velocity, ts=st.tracer_speed,
                 tpos=st.tracer_position, tw=st.tracer_clock, fs=st.fs, ic=st.ic, rng=st.rng,
                 params=st.params, tact=st.tracer_active, tcnt=st.tracer_count,
                 tfrz=st.tracer_frozen_velocity, step=0.25, max_events=5, max_gas=6, emit=True,
                 ev_tracer=ev.tracer, ev_time=ev.time, ev_pos=ev.position, ev_vpre=ev.v_pre,
-                ev_vpost=ev.v_post)
-    for kernel, args in ((K.advance, K.advance_arguments(st, ev, 5, 6, True)),
-                         (K.advance_blocked, K.advance_arguments(st, ev, 5, 6, True, 0.25)),
+                ev_vpost=ev.v_post, ev_clock=clock)
+    for kernel, args in ((K.advance, K.advance_arguments(st, ev, 5, 6, True, clock=clock)),
+                         (K.advance_blocked, K.advance_arguments(st, ev, 5, 6, True, 0.25, clock)),
                          (K.rescale, K.rescale_arguments(st))):
         assert list(args) == list(inspect.signature(kernel.py_func).parameters)
         for name, value in args.items():
@@ -449,7 +468,7 @@ def test_advance_stops_at_the_first_of_its_limits():
 
 def test_memory_estimate_is_the_bytes_of_a_replicas_arrays():
     for kw in (dict(), dict(tracers=300, max_lag=30, msd_max_collisions=70, dt=0.2),
-               dict(chunk_events=2048, gas_particles=5000)):
+               dict(chunk_events=2048, gas_particles=5000, msd_times=(0.1, 1.0, 10.0))):
         p = DSMCParameters(alpha=0.8, alpha0=0.8, **dict(dict(gas_particles=1000, tracers=100),
                                                            **kw))
         sim = DSMCSimulation(p, 1)
@@ -458,10 +477,11 @@ def test_memory_estimate_is_the_bytes_of_a_replicas_arrays():
         for a in (st.gas_velocity, st.gas_speed, st.tracer_velocity, st.tracer_speed,
                   st.tracer_position, st.tracer_clock, st.fs, st.ic, st.rng, st.params,
                   st.tracer_active, st.tracer_count, st.tracer_frozen_velocity, buf.tracer,
-                  buf.time, buf.position, buf.v_pre, buf.v_post):
+                  buf.time, buf.position, buf.v_pre, buf.v_post, sim._clock):
             whole = a.base if isinstance(a.base, np.ndarray) else a   # rows hold views
             arrays[id(whole)] = whole.nbytes
-        acc = TracerAccumulator(p.tracers, p.max_lag, p.msd_max_collisions)
+        acc = TracerAccumulator(p.tracers, p.max_lag, p.msd_max_collisions,
+                                msd_times=p.msd_times)
         assert memory_estimate(p) == sum(arrays.values()) + acc.memory_bytes, kw
 
 

@@ -1,9 +1,9 @@
 """dsmc: thermostatted homogeneous DSMC of the HCS with tracer test particles (paper, App. B).
 
 The gas is the exact N-particle Markov-jump (Kac) process of the homogeneous
-Boltzmann equation for inelastic hard spheres; tracers are test particles
-whose collisions have exact times and whose positions follow the exact HCS
-free flights.  See :mod:`dsmc.simulation` for the model and the units.
+Boltzmann equation for inelastic hard spheres (or, ``dimension=2``, hard disks);
+tracers are test particles whose collisions have exact times and whose positions
+follow the exact HCS free flights.  See :mod:`dsmc.simulation` for the model and the units.
 
 Modules: :mod:`dsmc.parameters` (:class:`DSMCParameters`, :func:`memory_estimate`),
 :mod:`dsmc.simulation` (the state, :class:`DSMCSimulation`, :func:`simulate`: one
@@ -18,9 +18,9 @@ replica task, the summary), ``dsmc._kernels`` (the Numba kernels).
 
 from .parameters import DSMCParameters, memory_estimate
 from .simulation import (UNITS, DSMCSimulation, DSMCState, compile_kernels, expected_collisions,
-                         initial_state, simulate)
+                         initial_state, maxwell_frequency, simulate, units)
 from .point import ReplicaTask, default_max_lag, point_parameters, summarise
 
 __all__ = ["DSMCParameters", "DSMCState", "DSMCSimulation", "simulate", "initial_state", "UNITS",
            "expected_collisions", "compile_kernels", "memory_estimate", "ReplicaTask",
-           "point_parameters", "summarise", "default_max_lag"]
+           "point_parameters", "summarise", "default_max_lag", "units", "maxwell_frequency"]

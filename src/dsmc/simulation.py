@@ -28,13 +28,33 @@ Velocities reported in the events are the thermostat-frame (scaled)
 velocities v sqrt(T_ref/T(t)), T(t) the gas's instantaneous temperature, so
 their statistics are stationary.
 
-Units (also written to every output file)
------------------------------------------
-m = sigma = 1; gas temperature held at T_ref = 1/2, so v_th = sqrt(2T/m) = 1;
-number density n = 1/(sqrt(2) pi), so the gas Maxwell mean free path
-ell = 1/(sqrt2 pi n sigma^2) = 1 is the unit of length (positions);
-event times in units of the Maxwellian mean free time 1/nu_M of the gas at
-T_ref (nu_M = 4 sqrt(pi) n sigma^2 sqrt(T/m) = 2/sqrt(pi) in ell/v_th units).
+Physical time.  The kernels integrate the Poisson stream in the clock of the current
+(rescaled) velocities; every rescale multiplies all gas velocities by a factor lambda, and
+the product Lambda of all factors so far relates them to the physical ones, v_phys =
+v_current / Lambda, so a step dt of that clock is a physical time Lambda dt (rates are
+proportional to speeds).  The tracers move with their physical velocities on that physical
+clock (``F_W``, "epoch units"), and every event carries its physical time in it.
+:meth:`DSMCSimulation.start_physical_clock` sets t = 0 at the current state and measures t
+in units of the gas's mean free time tau(0) = 1/nu(0) at t = 0: t = nu_M f0 W (nu_M of the
+dimension, below), f0 = sqrt(T_current/T_ref) at t = 0; the physical temperature is T(t)/T(0) =
+(f(t)/(Lambda(t) f0))^2 with Lambda = 1 at t = 0 (docs/dsmc.md, "Physical time"; Haff's law
+in this clock is tested).
+
+Hard disks (``dimension=2``): the same process in the plane.  The collision rate per
+partner is n sigma_bar |g| B1 with B1 = 2 (the rate of spheres has n pi sigma_bar^2),
+the contact direction is drawn on the circle with the weight (sigma.g) Theta(sigma.g),
+and positions and velocities stay 3-vectors with z = 0, so the events and their
+analysis are those of spheres.
+
+Units (also written to every output file, :func:`units`)
+---------------------------------------------------------
+m = sigma = 1; gas temperature held at T_ref = 1/2 (T = m<v^2>/d), so
+v_th = sqrt(2T/m) = 1; the gas Maxwell mean free path ell = 1 is the unit of length
+(positions): number density n = 1/(sqrt(2) pi) for spheres (ell = 1/(sqrt2 pi n sigma^2)),
+n = 1/(2 sqrt(2)) per unit area for disks (ell = 1/(2 sqrt2 n sigma)); event times in units
+of the Maxwellian mean free time 1/nu_M of the gas at T_ref (nu_M = 4 sqrt(pi) n sigma^2
+sqrt(T/m) = 2/sqrt(pi) for spheres, nu_M = 2 sqrt(pi) n sigma sqrt(T/m) = sqrt(pi)/2 for
+disks, in ell/v_th units: the mean speed over ell in both).
 """
 
 from __future__ import annotations
@@ -52,12 +72,14 @@ from . import _kernels as K
 from .parameters import MIN_CHUNK_EVENTS, DSMCParameters, check_int
 
 __all__ = ["DSMCState", "DSMCSimulation", "simulate", "expected_collisions", "compile_kernels",
-           "UNITS", "initial_state"]
+           "UNITS", "units", "maxwell_frequency", "initial_state"]
 
 T_REF = 0.5
-DENSITY = 1.0 / (math.sqrt(2.0) * math.pi)
-NU_MAXWELL = 2.0 / math.sqrt(math.pi)      # nu_M at T_ref, in v_th / ell
+DENSITY = 1.0 / (math.sqrt(2.0) * math.pi)   # spheres: n sigma^3
+NU_MAXWELL = 2.0 / math.sqrt(math.pi)      # spheres: nu_M at T_ref, in v_th / ell
 TAU_MAXWELL = 1.0 / NU_MAXWELL             # mean free time 1/nu_M, in ell / v_th
+DISK_DENSITY = 1.0 / (2.0 * math.sqrt(2.0))   # disks: n sigma^2
+DISK_NU_MAXWELL = math.sqrt(math.pi) / 2.0    # disks: nu_M at T_ref, in v_th / ell
 
 UNITS = {
     "mass": "gas particle mass m = 1",
@@ -67,6 +89,25 @@ UNITS = {
     "temperature": "gas temperature T = 1/2 (thermostat frame)",
     "density": "n sigma^3 = 1/(sqrt(2) pi) (irrelevant: homogeneous dilute gas, chi = 1)",
 }
+DISK_UNITS = dict(
+    UNITS,
+    length="Maxwell mean free path of the gas, ell = 1/(2 sqrt(2) n sigma) = 1 (sigma = 1, the "
+           "disk diameter)",
+    time="Maxwellian mean free time 1/nu of the gas, nu = 2 sqrt(pi) n sigma sqrt(T/m)",
+    temperature="gas temperature T = m<v^2>/2 = 1/2 (thermostat frame)",
+    density="n sigma^2 = 1/(2 sqrt(2)) per unit area (irrelevant: homogeneous dilute gas, "
+            "chi = 1)",
+)
+
+
+def units(dimension: int = 3) -> dict:
+    """The units of a run in ``dimension`` 3 (spheres, :data:`UNITS`) or 2 (disks)."""
+    return dict(UNITS if theory.check_dimension(dimension) == 3 else DISK_UNITS)
+
+
+def maxwell_frequency(dimension: int = 3) -> float:
+    """nu_M of the gas at T_ref in units of v_th/ell (the time unit of the events is 1/nu_M)."""
+    return NU_MAXWELL if theory.check_dimension(dimension) == 3 else DISK_NU_MAXWELL
 
 
 @dataclass
@@ -148,9 +189,14 @@ class DSMCState:
         return int(self.ic[K.I_ACTIVE])
 
     @property
+    def dimension(self) -> int:
+        """3 (hard spheres) or 2 (hard disks: every z component is 0)."""
+        return int(self.params[K.P_DIMENSION])
+
+    @property
     def tracer_exposure(self) -> float:
         """Integral of the active tracer count over time (units 1/nu_M) since set_quota."""
-        return float(self.fs[K.F_ACTIVE_TIME]) * NU_MAXWELL
+        return float(self.fs[K.F_ACTIVE_TIME]) * maxwell_frequency(self.dimension)
 
     @property
     def gas_collisions(self) -> int:
@@ -163,16 +209,18 @@ class DSMCState:
     @property
     def time(self) -> float:
         """Thermostat-frame time in units of 1/nu_M."""
-        return float(self.fs[K.F_TIME]) * NU_MAXWELL
+        return float(self.fs[K.F_TIME]) * maxwell_frequency(self.dimension)
 
     def moments(self, mass_ratio: float):
-        """(gas a2, T0/T, active tracers) now: a2 = (3/5)<c^4>/<c^2>^2 - 1, T0/T =
-        m0<V^2>/(m<v^2>) with m = 1 over the active tracers (NaN if none)."""
+        """(gas a2, T0/T, active tracers) now: a2 = (d/(d+2))<c^4>/<c^2>^2 - 1 (the fourth
+        cumulant in d dimensions: 3/5 for spheres, 1/2 for disks), T0/T = m0<V^2>/(m<v^2>)
+        with m = 1 over the active tracers (NaN if none)."""
         n_act = self.active_tracers
         s2, s4, t2 = K.moments(self.gas_velocity, self.tracer_velocity, self.fs[K.F_LAMBDA],
                                self.tracer_active, n_act)
         n = self.gas_speed.shape[0]
-        a2 = 0.6 * (s4 / n) / (s2 / n) ** 2 - 1.0
+        d = self.dimension
+        a2 = d / (d + 2.0) * (s4 / n) / (s2 / n) ** 2 - 1.0
         ratio = mass_ratio * (t2 / n_act) / (s2 / n) if n_act else float("nan")
         return a2, ratio, float(n_act)
 
@@ -181,25 +229,30 @@ def initial_state(params: DSMCParameters, seed: int) -> DSMCState:
     """Maxwellian gas at T_ref (zero total momentum) and Maxwellian tracers at T_ref, at the
     origin."""
     rng = K.seed_rng(np.uint64(int(seed) & 0xFFFFFFFFFFFFFFFF))
-    ng, nt = params.gas_particles, params.tracers
-    gv = K.maxwellian(rng, ng, T_REF)
+    ng, nt, d = params.gas_particles, params.tracers, params.dimension
+    gv = K.maxwellian(rng, ng, T_REF, d)
     gv -= gv.mean(axis=0)
-    tv = K.maxwellian(rng, nt, T_REF / params.mass_ratio)
+    tv = K.maxwellian(rng, nt, T_REF / params.mass_ratio, d)
     fs = np.zeros(K.N_F)
     ic = np.zeros(K.N_I, dtype=np.int64)
     fs[K.F_LAMBDA] = 1.0
-    fs[K.F_E2REF] = 3.0 * ng * T_REF
+    fs[K.F_E2REF] = float(d) * ng * T_REF
     sigma_bar = 0.5 * (1.0 + params.size_ratio)
     mu = 1.0 / (1.0 + params.mass_ratio)
     # rescale period: 2 collisions per particle (exact, so only cost matters); the
     # blocked variant measures its step in mean free times at T_ref, so keep T close.
     every = ng if params.dt == 0 else max(1, ng // 20)
     kparams = np.zeros(K.N_P)
-    kparams[K.P_GAS_RATE] = DENSITY * math.pi
-    kparams[K.P_TRACER_RATE] = DENSITY * math.pi * sigma_bar ** 2
+    if d == 3:   # n B1 sigma^(d-1), B1 = pi
+        kparams[K.P_GAS_RATE] = DENSITY * math.pi
+        kparams[K.P_TRACER_RATE] = DENSITY * math.pi * sigma_bar ** 2
+    else:        # B1 = 2
+        kparams[K.P_GAS_RATE] = DISK_DENSITY * 2.0
+        kparams[K.P_TRACER_RATE] = DISK_DENSITY * 2.0 * sigma_bar
     kparams[K.P_HALF_1PA] = 0.5 * (1.0 + params.alpha)
     kparams[K.P_MU_1PA0] = mu * (1.0 + params.alpha0)
     kparams[K.P_RESCALE_EVERY] = float(every)
+    kparams[K.P_DIMENSION] = float(d)
     # One row per particle: a candidate touches one cache line per particle instead of
     # one per array.  The state's arrays are views into these rows.
     gas_rows = np.zeros((ng, K.GAS_COLUMNS))
@@ -248,6 +301,9 @@ class DSMCSimulation:
         self.state = initial_state(params, seed)
         self._chunk = int(buffer_events or params.chunk)
         self._buffer = CollisionEvents.empty(self._chunk + params.buffer_headroom)
+        self._clock = np.zeros(len(self._buffer))
+        self._clock_scale = None    # nu_M f0: epoch-unit physical time -> units of tau(0)
+        self._renormalisations = 0
 
     tracer_collisions = property(lambda self: self.state.tracer_collisions,
                                  doc="Tracer-gas collisions since the start (transients included).")
@@ -257,6 +313,57 @@ class DSMCSimulation:
                     doc="Thermostat-frame time since the start, in units of 1/nu_M.")
     active_tracers = property(lambda self: self.state.active_tracers,
                               doc="Tracers that have not reached the quota (all without one).")
+
+    def start_physical_clock(self) -> None:
+        """Physical time t = 0 now: :attr:`physical_time` counts from here in units of the gas's
+        mean free time tau(0) = 1/nu(0) at this moment (nu the Maxwellian collision frequency
+        of Eq. nut at the gas's temperature T(0) now).
+
+        Brings every tracer's position up to now and the tracer units to Lambda = 1 (no path
+        changes), so that the epoch clock starts at 0 and no tracer-unit renormalisation
+        (Lambda > 1e100) can happen before t ~ 1e100 t_zeta.
+        """
+        st = self.state
+        lam = st.fs[K.F_LAMBDA]
+        st.tracer_position[:] = self.tracer_positions()
+        st.tracer_velocity[:] *= lam
+        st.tracer_speed[:] *= lam
+        st.tracer_clock[:] = 0.0
+        st.fs[K.F_UMAX] *= lam
+        st.fs[K.F_W] = 0.0
+        st.fs[K.F_LAMBDA] = 1.0
+        self._f0 = math.sqrt(st.fs[K.F_E2] / st.fs[K.F_E2REF])
+        self._clock_scale = maxwell_frequency(self.params.dimension) * self._f0
+        self._renormalisations = int(st.ic[K.I_RENORM])
+
+    def tracer_positions(self) -> np.ndarray:
+        """Every tracer's unwrapped position now (ell), mid-flight: its position at its last
+        update plus its physical velocity times the physical time since (for active tracers;
+        a frozen one resumes from its last collision, see :meth:`DSMCState.set_quota`)."""
+        st = self.state
+        return st.tracer_position + st.tracer_velocity * (st.fs[K.F_W] - st.tracer_clock)[:, None]
+
+    @property
+    def physical_time(self) -> float:
+        """Physical HCS time since :meth:`start_physical_clock`, in units of tau(0)."""
+        self._check_clock()
+        return float(self.state.fs[K.F_W] * self._clock_scale)
+
+    @property
+    def physical_temperature(self) -> float:
+        """T(t)/T(0) of the gas at :attr:`physical_time` (Haff's law: 1/(1 + t/t_zeta)^2)."""
+        self._check_clock()
+        st = self.state
+        f = math.sqrt(st.fs[K.F_E2] / st.fs[K.F_E2REF])
+        return float((f / (st.fs[K.F_LAMBDA] * self._f0)) ** 2)
+
+    def _check_clock(self):
+        if self._clock_scale is None:
+            raise ValueError("the physical clock is not started (start_physical_clock)")
+        if int(self.state.ic[K.I_RENORM]) != self._renormalisations:  # pragma: no cover
+            # Lambda would have to grow by 1e100 after the start
+            raise RuntimeError("the tracer units were renormalised after the physical clock "
+                               "started: its times are no longer valid")
 
     def set_quota(self, quota: int) -> None:
         """Every tracer collects exactly ``quota`` more collisions, then stops (0: no limit);
@@ -273,8 +380,8 @@ class DSMCSimulation:
         """
         st, p = self.state, self.params
         lam = st.fs[K.F_LAMBDA]
-        t_now = st.fs[K.F_E2] / (3.0 * p.gas_particles)
-        v = K.maxwellian(st.rng, p.tracers, t_now / p.mass_ratio)
+        t_now = st.fs[K.F_E2] / (float(p.dimension) * p.gas_particles)
+        v = K.maxwellian(st.rng, p.tracers, t_now / p.mass_ratio, p.dimension)
         st.tracer_velocity[:] = v / lam
         st.tracer_speed[:] = np.sqrt((st.tracer_velocity ** 2).sum(axis=1))
         st.tracer_position[:] = 0.0
@@ -282,7 +389,7 @@ class DSMCSimulation:
         st.fs[K.F_UMAX] = st.tracer_speed.max()
 
     def advance(self, *, tracer_collisions: int | None = None, gas_collisions: int | None = None,
-                gas_only: bool = False, on_events=None) -> int:
+                gas_only: bool = False, on_events=None, on_timed_events=None) -> int:
         """Run the stream until a total tracer or gas collision count, or until no tracer is active.
 
         Stops at the first of: ``tracer_collisions`` tracer collisions in total,
@@ -294,7 +401,9 @@ class DSMCSimulation:
         after a gas-only stretch).  ``on_events(chunk)`` receives every chunk of
         tracer collision events (a :class:`CollisionEvents` view of at most
         ``buffer_events`` rows, times in units of 1/nu_M; copy it to keep it); without
-        it no event is written.  Returns the tracer collisions done by this call.
+        it no event is written.  ``on_timed_events(chunk, physical_time)`` receives the same
+        chunks with every row's :attr:`physical_time` (units of tau(0); needs
+        :meth:`start_physical_clock`).  Returns the tracer collisions done by this call.
         """
         st = self.state
         big = 1 << 62
@@ -305,9 +414,12 @@ class DSMCSimulation:
         if tracer_collisions is None and gas_collisions is None and st.ic[K.I_QUOTA] == 0:
             raise ValueError("advance needs tracer_collisions=, gas_collisions= or a tracer "
                              "quota (set_quota)")
-        emit = on_events is not None
+        emit = on_events is not None or on_timed_events is not None
+        if on_timed_events is not None:
+            self._check_clock()
         buf = self._buffer
-        step = self.params.dt * TAU_MAXWELL if self.params.dt > 0 else None
+        nu_m = maxwell_frequency(self.params.dimension)
+        step = self.params.dt * (1.0 / nu_m) if self.params.dt > 0 else None
         kernel = K.advance if step is None else K.advance_blocked
         tracer_rate = st.params[K.P_TRACER_RATE]
         if gas_only:
@@ -318,15 +430,19 @@ class DSMCSimulation:
                    and st.active_tracers > 0):
                 max_gas = big if gas_collisions is None else gstop - st.gas_collisions
                 args = K.advance_arguments(st, buf, min(self._chunk, tstop - st.tracer_collisions),
-                                           max_gas, emit, step)
+                                           max_gas, emit, step, self._clock)
                 k = kernel(*args.values())
                 if k > len(buf):  # pragma: no cover - guarded by the headroom
                     raise RuntimeError("event buffer overflow in the blocked DSMC variant")
                 done += k
                 if emit and k:
                     ev = buf.head(k)
-                    ev.time[:] *= NU_MAXWELL
-                    on_events(ev)
+                    ev.time[:] *= nu_m
+                    if on_events is not None:
+                        on_events(ev)
+                    if on_timed_events is not None:
+                        self._check_clock()
+                        on_timed_events(ev, self._clock[:k] * self._clock_scale)
         finally:
             st.params[K.P_TRACER_RATE] = tracer_rate
         return done
@@ -338,19 +454,32 @@ def _stopping_overhead(collisions_per_tracer: float) -> float:
     return 4.0 / math.sqrt(max(1.0, collisions_per_tracer))
 
 
+#: Progress weight of a collision of the gas-alone transient: it has no tracer candidates and
+#: no events to analyse, and costs about a third of a collision of the later phases (measured
+#: per collision in one process at alpha = 0.8, 20000 gas particles).
+GAS_ONLY_WORK = 1.0 / 3.0
+
+
 def expected_collisions(params: DSMCParameters, tracer_collisions: int) -> float:
-    """Estimated collisions of any kind (gas-gas and tracer-gas, both transients included)
-    that one replica counting ``tracer_collisions`` tracer collisions does: the unit in
-    which :func:`simulate` reports progress.  Good to ~20 % (the Maxwellian frequency
-    ratio nu0/nu, Eq. Upsilon-def, and a Poisson model of the slowest tracer)."""
+    """Estimated work of one replica counting ``tracer_collisions`` tracer collisions, in the
+    unit in which :func:`simulate` reports progress: collisions of any kind (gas-gas and
+    tracer-gas, both transients included), those of the gas-alone transient weighted by
+    :data:`GAS_ONLY_WORK`.  Good to ~20 % (the Maxwellian frequency ratio nu0/nu, Eq.
+    Upsilon-def, and a Poisson model of the slowest tracer)."""
     p = params
-    gas_eq = math.ceil(p.equilibration * p.gas_particles / 2)
+    gas_eq = GAS_ONLY_WORK * math.ceil(p.equilibration * p.gas_particles / 2)
     # gas collisions per tracer collision: (N_gas nu / 2) / (N_tr nu0)
     per = p.gas_particles / (2.0 * p.tracers * float(
-        theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)))
+        theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio, dimension=p.dimension)))
     quota_eq = max(1, math.ceil(p.tracer_equilibration_per_tracer))
     quota = tracer_collisions // p.tracers
     total = gas_eq
+    if p.msd_times is not None:
+        # the time run and its transient: no quota, all tracers collide until the end
+        timed = p.tracer_equilibration_per_tracer + float(theory.tracer_collisions(
+            p.msd_times[-1], p.alpha, p.alpha0, p.mass_ratio, p.size_ratio))
+        total += p.tracers * timed * (1.0 + per)
+        quota_eq = 1
     for q in (quota_eq, quota):
         # a tracer that has its quota is frozen: only the gas goes on while the last finish
         total += p.tracers * q * (1.0 + per * (1.0 + _stopping_overhead(q)))
@@ -367,8 +496,9 @@ def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress
     analysis TracerAccumulator fed with every counted event, and a dict of run scalars
     (temperature_ratio and a2 with first/second-half values, the counted collision
     frequencies, counts, acceptance, timings).  ``progress(n)`` is called as the run goes
-    with the collisions of any kind done since the last call, transients included
-    (:func:`expected_collisions` estimates their total).
+    with the work done since the last call: collisions of any kind, transients included,
+    those of the gas-alone transient weighted by :data:`GAS_ONLY_WORK`
+    (:func:`expected_collisions` estimates the total).
     """
     if not isinstance(params, DSMCParameters):
         raise ValueError(f"params must be a DSMCParameters, got {type(params).__name__}")
@@ -386,19 +516,21 @@ def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress
     sim = DSMCSimulation(params, seed, buffer_events=chunk)
     state = sim.state
     opts = dict(max_lag=params.max_lag, msd_max_collisions=params.msd_max_collisions,
-                discard=params.discard)
+                discard=params.discard, msd_times=params.msd_times)
     opts.update(accumulator_options or {})
     acc = TracerAccumulator(params.tracers, **opts)
-    reported = [0]
+    reported = [0.0]
+    # transient 1: the gas alone (no tracer candidates), collisions per gas particle
+    n_eq_gas = int(math.ceil(params.equilibration * params.gas_particles / 2))
 
     def report():
         if progress is not None:
-            done = sim.gas_collisions + sim.tracer_collisions
+            gas_only = min(sim.gas_collisions, n_eq_gas)
+            done = (GAS_ONLY_WORK * gas_only + sim.gas_collisions - gas_only
+                    + sim.tracer_collisions)
             progress(done - reported[0])
             reported[0] = done
 
-    # transient 1: the gas alone (no tracer candidates), collisions per gas particle
-    n_eq_gas = int(math.ceil(params.equilibration * params.gas_particles / 2))
     block = max(1, n_eq_gas // 8)
     gas_samples = []
     while sim.gas_collisions < n_eq_gas:
@@ -406,9 +538,13 @@ def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress
         gas_samples.append(state.moments(params.mass_ratio))
         report()
     sim.thermalize_tracers()
+    timed = {}
+    if params.msd_times is not None:
+        timed = _time_run(sim, acc, params, chunk, report)
     # transient 2: gas and tracers, the same number of collisions for every tracer
-    # (>= 1, so that every counted sequence starts at a collision, see set_quota)
-    sim.set_quota(max(1, int(math.ceil(params.tracer_equilibration_per_tracer))))
+    # (>= 1, so that every counted sequence starts at a collision, see set_quota; after
+    # the time run the tracers are at their HCS distributions already: 1)
+    sim.set_quota(1 if timed else max(1, int(math.ceil(params.tracer_equilibration_per_tracer))))
     while sim.active_tracers > 0:
         sim.advance(tracer_collisions=sim.tracer_collisions + chunk)
         report()
@@ -467,8 +603,9 @@ def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress
         "gas_collisions": int(d_gas),
         "counted_tracer_collisions": int(d_tr),
         "collisions_per_tracer": int(quota),
-        "equilibration_gas_collisions": int(gas0),
-        "equilibration_tracer_collisions": int(tr0),
+        "equilibration_gas_collisions": int(gas0 - timed.get("msd_time_gas_collisions", 0)),
+        "equilibration_tracer_collisions": int(tr0
+                                               - timed.get("msd_time_tracer_collisions", 0)),
         "elapsed_time": elapsed,
         "gas_acceptance": float(dc[K.I_GAS] / max(1, dc[K.I_CAND_GAS])),
         "tracer_acceptance": float(dc[K.I_TR] / max(1, dc[K.I_CAND_TR])),
@@ -479,7 +616,48 @@ def simulate(params: DSMCParameters, seed: int, tracer_collisions: int, progress
         "replica_collisions_per_second": float((sim.gas_collisions + sim.tracer_collisions)
                                                / wall),
     }
-    return ReplicaResult(acc, scalars)
+    series = {}
+    if timed:
+        series = {k: timed.pop(k) for k in ("haff_time", "haff_temperature")}
+        scalars.update(timed)
+    return ReplicaResult(acc, scalars, series)
+
+
+def _time_run(sim, acc, params, chunk, report) -> dict:
+    """The time run: tracers and gas at their HCS distributions, every tracer mid-flight at
+    t = 0; R(t) and N(t) of every tracer until t >= msd_times[-1] (units of tau(0)).
+
+    The transient before it runs by total count without a quota (E collisions per tracer
+    on average, E = the tracer transient), so that at t = 0 the flights in progress are
+    those of the stationary state (not all starting at a collision).  Returns the run's
+    scalars and the (t, T(t)/T(0)) samples of the gas taken after every chunk.
+    """
+    sim.set_quota(0)
+    n_eq = int(math.ceil(params.tracer_equilibration_per_tracer * params.tracers))
+    stop = sim.tracer_collisions + n_eq
+    while sim.tracer_collisions < stop:
+        sim.advance(tracer_collisions=min(stop, sim.tracer_collisions + chunk))
+        report()
+    a2, ratio, _ = sim.state.moments(params.mass_ratio)
+    g0, t0 = sim.gas_collisions, sim.tracer_collisions
+    sim.start_physical_clock()
+    acc.set_time_origin(sim.tracer_positions(), 0.0)
+    t_end = params.msd_times[-1]
+    times, temps = [0.0], [1.0]
+    while sim.physical_time < t_end:
+        sim.advance(tracer_collisions=sim.tracer_collisions + chunk,
+                    on_timed_events=acc.accumulate_timed)
+        times.append(sim.physical_time)
+        temps.append(sim.physical_temperature)
+        report()
+    acc.observe_positions(sim.tracer_positions(), sim.physical_time)
+    return {"msd_time_origin_temperature_ratio": float(ratio),
+            "msd_time_origin_a2": float(a2),
+            "msd_time_end": float(sim.physical_time),
+            "msd_time_end_temperature": float(sim.physical_temperature),
+            "msd_time_gas_collisions": int(sim.gas_collisions - g0),
+            "msd_time_tracer_collisions": int(sim.tracer_collisions - t0),
+            "haff_time": np.array(times), "haff_temperature": np.array(temps)}
 
 
 def compile_kernels() -> float:

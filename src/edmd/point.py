@@ -92,7 +92,7 @@ def point_parameters(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, density,
 
 
 class EDMDTask:
-    """Picklable replica task for a process pool (e.g. :func:`hcs_tracer.replicas.run_replicas`).
+    """Picklable replica task for a process pool (e.g. :func:`hcs_tracer.pool.run_replicas`).
 
     ``task(replica, seed, progress) -> analysis.ReplicaResult``; trajectory and collision
     log (if asked) are written for replica 0 only.

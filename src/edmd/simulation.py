@@ -686,27 +686,42 @@ def _counter_snapshot(sim):
     return st.g.copy(), st.counters.copy()
 
 
+def _tracer_per_gas_collision(p: EDMDParameters) -> float:
+    """Tracer-gas collisions per gas-gas collision, 2 N_t Upsilon / N_gas, Upsilon = nu0/nu the
+    Maxwellian collision-frequency ratio (paper Eq. (Upsilon-def))."""
+    import theory
+
+    return 2.0 * p.tracers * float(
+        theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)) / p.gas_particles
+
+
 def expected_collisions(params: EDMDParameters) -> float:
     """Estimated collisions of any kind (gas-gas and tracer-gas, transient included) of one
     replica: the unit in which :func:`simulate` reports progress.  Good to ~20 %: tracer
-    collisions per gas-gas collision 2 N_t Upsilon / N_gas, Upsilon = nu0/nu the Maxwellian
-    collision-frequency ratio (paper Eq. (Upsilon-def)), and a Poisson model of the slowest
-    tracer, ~ 4/sqrt(Q) extra."""
-    import theory
-
+    collisions per gas-gas collision from :func:`_tracer_per_gas_collision`, and a Poisson
+    model of the slowest tracer, ~ 4/sqrt(Q) extra."""
     p = params
     transient = math.ceil(p.equilibration * p.particles / 2)
     q = p.tracer_discard + p.collisions_per_tracer
     rows = p.emitted_rows * (1.0 + 4.0 / math.sqrt(q))
     if p.all_gas_tracers:
         return float(transient + rows / 2.0)  # every collision gives two tracer rows
-    # tracer-gas collisions per gas-gas collision
-    per_gas = 2.0 * p.tracers * float(
-        theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)) / p.gas_particles
+    per_gas = _tracer_per_gas_collision(p)
     if p.tracer_model == "test":
         # the transient counts gas-gas collisions; the test particles collide meanwhile
         transient *= 1.0 + per_gas
     return float(transient + rows * (1.0 + 1.0 / per_gas))
+
+
+def expected_counted_collisions(params: EDMDParameters) -> float:
+    """Estimated collisions after the transient between spheres of the box (gas-gas and, for
+    real tracers, tracer-gas): the ones that cool the gas.  Test particles' collisions are
+    not among them (the gas does not feel them)."""
+    p = params
+    total = expected_collisions(p)
+    if p.tracer_model == "test":
+        total /= 1.0 + _tracer_per_gas_collision(p)  # the gas-gas share
+    return max(0.0, total - math.ceil(p.equilibration * p.particles / 2))
 
 
 def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=None, *,

@@ -23,7 +23,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from .cli import UsageError
-from .point_options import add_point_arguments, add_run_arguments, check_point_and_run
+from .point_options import (add_dimension_argument, add_point_arguments, add_run_arguments,
+                            check_point_and_run, parse_dimension)
 from .report import COMMON_ROWS, plus_minus, series_note, wrapped
 
 HELP = "theory vs DSMC vs EDMD side by side: c_{k+1}/c_k, MSD, velocity ratios, z = (EDMD-DSMC)/SE"
@@ -46,6 +47,11 @@ EDMD_COLLISIONS_PER_TRACER = 100
 
 N_RATIOS = 4  # c2/c1 ... c5/c4
 
+# How far the DSMC's c2/c1 is from Omega over the 24 points of Table I (validation/table1.py,
+# validation/table1_disks.py), by dimension
+TABLE1_GAP = {3: "within ~0.01 of Omega",
+              2: "0.015 to 0.05 above Omega for hard disks"}
+
 # The rows after the ratios (summary keys, both simulators report them) and
 # their labels.  The theory beside each is the one hcs-tracer dsmc|edmd print
 # beside it (report.COMMON_ROWS: e.g. Eq. vpvA goes beside <v1>/<v2>, not
@@ -65,6 +71,7 @@ PREDICTION = {key: theory_key for _, key, theory_key in COMMON_ROWS}
 def add_parser(subparsers):
     p = subparsers.add_parser("compare", help=HELP, description=__doc__.splitlines()[0])
     add_point_arguments(p)
+    add_dimension_argument(p)
     add_run_arguments(p, default_collisions="1e7", run_file=False,
                       collisions_help="DSMC counted tracer collisions over all replicas "
                                       "(default 1e7, as hcs-tracer dsmc)")
@@ -85,7 +92,7 @@ def add_parser(subparsers):
     g.add_argument("--no-edmd", action="store_true", help="theory and DSMC only")
     p.add_argument("--max-lag", type=int, default=None, metavar="K",
                    help="lags k = 1..K of <r1.rk> for both simulators (default: from Omega, "
-                        "16..64, as hcs-tracer edmd)")
+                        "16..64, as hcs-tracer edmd; with --dimension 2, as hcs-tracer dsmc)")
     p.add_argument("--plot", metavar="PATH",
                    help="write a figure of c_k against k (log axis): theory, DSMC, EDMD (PNG "
                         "unless PATH names another matplotlib format)")
@@ -97,20 +104,28 @@ def add_parser(subparsers):
 # Checking the options (everything before the first simulation starts)
 # ----------------------------------------------------------------------------
 
-def lag_of(args, alpha0) -> int:
-    """K for both simulators: --max-lag, else EDMD's default (EDMD's memory bounds K)."""
-    from edmd import default_max_lag
+def lag_of(args, alpha0, dimension=3) -> int:
+    """K for both simulators: --max-lag, else EDMD's default (EDMD's memory bounds K); for
+    disks (DSMC only) DSMC's default."""
+    point = (args.alpha, alpha0, args.mass_ratio, args.size_ratio)
+    if args.max_lag is not None:
+        k = args.max_lag
+    elif dimension == 3:
+        from edmd import default_max_lag
 
-    k = args.max_lag if args.max_lag is not None else default_max_lag(
-        args.alpha, alpha0, args.mass_ratio, args.size_ratio)
+        k = default_max_lag(*point)
+    else:
+        from dsmc import default_max_lag
+
+        k = default_max_lag(*point, dimension=dimension)
     if k < N_RATIOS + 1:
         raise UsageError(f"--max-lag must be >= {N_RATIOS + 1} (the table shows c2/c1 ... "
                          f"c{N_RATIOS + 1}/c{N_RATIOS}); got {k}")
     return k
 
 
-def check_dsmc(args, max_lag) -> int:
-    """The DSMC budget over all replicas, through ``hcs-tracer dsmc``'s own checks
+def check_dsmc(args, max_lag):
+    """(DSMCParameters, the DSMC budget over all replicas), through ``hcs-tracer dsmc``'s own checks
     (:func:`hcs_tracer.cmd_dsmc.build_parameters`, with its defaults for every simulation
     option compare does not have): too small a budget for K is refused as there."""
     from . import cmd_dsmc
@@ -120,14 +135,14 @@ def check_dsmc(args, max_lag) -> int:
         setattr(dsmc_args, name, None)
     dsmc_args.max_lag = max_lag
     try:
-        _, total, _ = cmd_dsmc.build_parameters(dsmc_args)
+        params, total, _ = cmd_dsmc.build_parameters(dsmc_args)
     except UsageError as exc:
         # compare has no --tracers or --msd-max-collisions (DSMC's defaults are used): do not
         # name them as options
         msg = str(exc).replace(" / --tracers", "")
         msg = msg.replace("--msd-max-collisions=", "MSD window N_max=")
         raise UsageError(msg) from None
-    return total
+    return params, total
 
 
 def edmd_particles(args) -> int:
@@ -190,16 +205,14 @@ def build_edmd_parameters(args, max_lag):
 
 
 def check_plot_path(path):
-    """A writable figure path with a format matplotlib knows (checked before the runs)."""
+    """The figure format of ``path``, one matplotlib knows (checked before the runs; the path
+    itself is checked with the other outputs, :func:`hcs_tracer.outputs.check_outputs`)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    p = Path(path)
-    fmt = p.suffix[1:].lower() or "png"
+    fmt = Path(path).suffix[1:].lower() or "png"
     if fmt not in FigureCanvasAgg(Figure()).get_supported_filetypes():
         raise UsageError(f"--plot {path}: unknown figure format {fmt!r} (use e.g. .png)")
-    if not p.parent.is_dir():
-        raise UsageError(f"--plot {path}: directory {str(p.parent)!r} does not exist")
     return fmt
 
 
@@ -250,26 +263,45 @@ def run(args) -> int:
     import theory
     from analysis.json_values import json_text
 
+    from edmd import expected_collisions
+
+    from .budget import check_memory, check_run_time
     from .cmd_theory import INVALID_WORDS
-    from .points import dsmc_point, edmd_point
+    from .outputs import check_outputs
+    from .points import dsmc_point, dsmc_task, edmd_point
 
     alpha0 = check_point_and_run(args)
+    dimension = parse_dimension(args.dimension)
+    if dimension == 2 and not args.no_edmd:
+        raise UsageError("--dimension 2: EDMD of hard disks is not available; add --no-edmd to "
+                         "compare the theory with DSMC of disks")
     if args.replicas < 2:
         raise UsageError(f"--replicas must be >= 2 (standard errors are jackknife estimates "
                          f"over replicas); got {args.replicas}")
-    max_lag = lag_of(args, alpha0)
-    dsmc_total = check_dsmc(args, max_lag)
+    max_lag = lag_of(args, alpha0, dimension)
+    dsmc_params, dsmc_total = check_dsmc(args, max_lag)
     edmd_params, edmd_total = (None, None) if args.no_edmd else build_edmd_parameters(args, max_lag)
     if args.plot:
         check_plot_path(args.plot)
+    check_outputs({"--plot": args.plot}, force=args.force)
+    parts = [("dsmc", dsmc_task(dsmc_params, dsmc_total, args.replicas)[0].expected_work(),
+              args.replicas)]
+    if edmd_params is not None:
+        parts.append(("edmd", expected_collisions(edmd_params), args.replicas))
+    check_memory([("dsmc", dsmc_params, args.replicas)]
+                 + ([("edmd", edmd_params, args.replicas)] if edmd_params is not None else []),
+                 workers=args.workers)
+    check_run_time(parts, workers=args.workers, quiet=args.quiet, what="hcs-tracer compare")
 
-    theory_record = theory.point_summary(args.alpha, alpha0, args.mass_ratio, args.size_ratio)
+    theory_record = theory.point_summary(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
+                                         dimension=dimension)
     notes = []
     if not theory_record["valid"]:
         notes.append(f"Omega = {theory_record['perseverance']:.4f}: {INVALID_WORDS}")
     dsmc = dsmc_point(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
                       tracer_collisions=dsmc_total, replicas=args.replicas, seed=args.seed,
-                      workers=args.workers, quiet=args.quiet, max_lag=max_lag)
+                      workers=args.workers, quiet=args.quiet, max_lag=max_lag,
+                      dimension=dimension)
     edmd = None
     if edmd_params is not None:
         from edmd import ClusteringWarning
@@ -288,8 +320,9 @@ def run(args) -> int:
             notes.append(note)
     out = {
         "parameters": {
-            "alpha": args.alpha, "alpha0": alpha0, "mass_ratio": args.mass_ratio,
-            "size_ratio": args.size_ratio, "seed": args.seed, "replicas": args.replicas,
+            "dimension": dimension, "alpha": args.alpha, "alpha0": alpha0,
+            "mass_ratio": args.mass_ratio, "size_ratio": args.size_ratio, "seed": args.seed,
+            "replicas": args.replicas,
             "max_lag": max_lag, "tracer_collisions": dsmc_total,
             "edmd_tracer_collisions": edmd_total,
             "density": None if edmd is None else edmd_params.density,
@@ -301,16 +334,23 @@ def run(args) -> int:
         "comparison": comparison_rows(theory_record, dsmc, edmd),
         "warnings": notes,
     }
-    if args.plot:
-        plot_collisional_series(out, args.plot)
+    # the results first: a figure that cannot be written (its directory removed meanwhile,
+    # a full disk) must not cost them
     if args.json:
         for note in notes:
             print(f"hcs-tracer compare: warning: {note}", file=sys.stderr)
-        print(json_text(out))
-        return 0
-    print(format_comparison(out))
+        print(json_text(out), flush=True)
+    else:
+        print(format_comparison(out), flush=True)
     if args.plot:
-        print(f"  figure: {args.plot}")
+        try:
+            plot_collisional_series(out, args.plot)
+        except Exception as exc:  # any failure of matplotlib or the file system: one line
+            print(f"hcs-tracer compare: error: the figure {args.plot} could not be written "
+                  f"({exc}); the results above are complete", file=sys.stderr)
+            return 1
+        if not args.json:
+            print(f"  figure: {args.plot}")
     return 0
 
 
@@ -338,7 +378,8 @@ def format_comparison(out: dict) -> str:
     msd = th["msd_per_collision"]
     dp = dsmc["parameters"]
     lines = [
-        f"compare  alpha={par['alpha']:g} alpha0={par['alpha0']:g} m0/m={par['mass_ratio']:g} "
+        f"compare  {'hard disks, ' if par['dimension'] == 2 else ''}alpha={par['alpha']:g} "
+        f"alpha0={par['alpha0']:g} m0/m={par['mass_ratio']:g} "
         f"sigma0/sigma={par['size_ratio']:g}  seed={par['seed']}, {par['replicas']} replicas "
         f"each, K={par['max_lag']}",
         f"  theory  Omega = {omega:.4f} (Eq. (Omegafinal) of Yuste et al., arXiv:2505.02777), "
@@ -391,8 +432,9 @@ def format_comparison(out: dict) -> str:
         "<omega> from Eq. omegral, <v1>/<v2> estimated by Eq. vpvA), an approximation, not "
         "exact. It predicts c_{k+1}/c_k = Omega for every k (a geometric series, Eq. rbrkok) "
         "and an MSD per collision of 1/(1 - Omega) (Eq. ele2pa); the measured ratios drift with "
-        "k (Table I: c2/c1 within ~0.01 of Omega, later ratios further), and a DSMC - theory "
-        "beyond the DSMC SE is the theory's error, not noise. T0/T is Eq. ecubeta (Maxwellians). "
+        f"k (Table I: c2/c1 {TABLE1_GAP[par['dimension']]}, later ratios further), and a DSMC - "
+        "theory beyond the DSMC SE is the theory's error, not noise. T0/T is Eq. ecubeta "
+        "(Maxwellians). "
         "The measured MSD per collision is "
         f"sum_(k<={par['max_lag']}) c_k.")
     return "\n".join(lines)
@@ -435,4 +477,7 @@ def plot_collisional_series(out: dict, path) -> None:
                  fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120, format=check_plot_path(path))
+    from .outputs import written_atomically
+
+    with written_atomically(path) as tmp:
+        fig.savefig(tmp, dpi=120, format=check_plot_path(path))

@@ -12,7 +12,9 @@ from __future__ import annotations
 import sys
 
 from .cli import UsageError, in_option_names
-from .point_options import add_point_arguments, add_run_arguments, check_point_and_run, parse_count
+from .point_options import (add_dimension_argument, add_msd_times_argument,
+                            add_point_arguments, add_run_arguments, check_point_and_run,
+                            parse_count, parse_dimension, parse_msd_times)
 
 HELP = "DSMC of the HCS with tracer particles: c_k, ratios, MSD, T0/T, a2 with standard errors"
 
@@ -20,6 +22,7 @@ HELP = "DSMC of the HCS with tracer particles: c_k, ratios, MSD, T0/T, a2 with s
 def add_parser(subparsers):
     p = subparsers.add_parser("dsmc", help=HELP, description=__doc__.splitlines()[0])
     add_point_arguments(p)
+    add_dimension_argument(p)
     add_run_arguments(p, default_collisions="1e7",
                       collisions_help="counted (post-equilibration) tracer collisions over all "
                                       "replicas (default 1e7); every tracer counts the same "
@@ -41,43 +44,57 @@ def add_parser(subparsers):
     g.add_argument("--dt", type=float, default=None, metavar="DT",
                    help="0 = exact event stream (default); > 0: time-stepped variant with steps of "
                         "DT mean free times (convergence studies only)")
+    add_msd_times_argument(g)
     p.set_defaults(run=run)
     return p
 
 
 # DSMCParameters fields given by the simulation options (None = the simulator's default)
 OPTIONS = ("gas_particles", "tracers", "max_lag", "msd_max_collisions", "equilibration",
-           "tracer_equilibration", "dt")
+           "tracer_equilibration", "dt", "msd_times")
 
 
 def build_parameters(args):
-    """(DSMCParameters, requested tracer collisions, options) from parsed arguments.
+    """(DSMCParameters, requested tracer collisions, options) from parsed arguments
+    (``options``: the DSMCParameters fields the command sets, ``dimension`` among them).
 
     Every check of the command (a UsageError names the option), so ``hcs-tracer
     sweep`` refuses a point for the same reasons ``hcs-tracer dsmc`` would.
     """
-    from dsmc.point import point_parameters
+    from dsmc import point_parameters
 
     alpha0 = check_point_and_run(args)
-    options = {name: getattr(args, name) for name in OPTIONS}
+    options = {name: getattr(args, name, None) for name in OPTIONS}
+    options["msd_times"] = parse_msd_times(options["msd_times"])
     for name, v in options.items():
-        if v is not None and v <= 0 and name not in ("dt", "equilibration", "tracer_equilibration"):
+        if v is not None and name not in ("dt", "equilibration", "tracer_equilibration",
+                                          "msd_times") and v <= 0:
             raise UsageError(f"--{name.replace('_', '-')} must be >= 1; got {v}")
     total = parse_count(args.tracer_collisions)
+    options["dimension"] = parse_dimension(args.dimension)
     try:
         params = point_parameters(args.alpha, alpha0, args.mass_ratio, args.size_ratio,
                                   tracer_collisions=total, replicas=args.replicas, **options)
     except ValueError as exc:
-        raise UsageError(in_option_names(str(exc), (*OPTIONS, "tracer_collisions"))) from None
+        raise UsageError(in_option_names(str(exc), (*OPTIONS, "tracer_collisions", "mass_ratio",
+                                                    "size_ratio"))) from None
     return params, total, options
 
 
 def run(args) -> int:
-    from hcs_tracer.points import dsmc_point
+    from hcs_tracer.points import dsmc_point, dsmc_task
 
     from analysis.json_values import json_text
 
+    from .budget import check_memory, check_run_time
+    from .outputs import check_outputs
+
     params, total, options = build_parameters(args)
+    check_outputs({"--output": args.output}, force=args.force)
+    task, _ = dsmc_task(params, total, args.replicas)
+    check_memory([("dsmc", params, args.replicas)], workers=args.workers)
+    check_run_time([("dsmc", task.expected_work(), args.replicas)], workers=args.workers,
+                   quiet=args.quiet, what="hcs-tracer dsmc", kept_in=args.output)
     out = dsmc_point(params.alpha, params.alpha0, params.mass_ratio, params.size_ratio,
                      tracer_collisions=total, replicas=args.replicas, seed=args.seed,
                      workers=args.workers, quiet=args.quiet, output=args.output,
@@ -93,7 +110,8 @@ def format_summary(out: dict, terms: int = 5) -> str:
     from .report import format_summary as _format
 
     header = [
-        f"DSMC  alpha={out['alpha']:g} alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
+        f"DSMC  {'hard disks, ' if out['dimension'] == 2 else ''}alpha={out['alpha']:g} "
+        f"alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
         f"sigma0/sigma={out['size_ratio']:g}  seed={out['seed']}",
         f"  {out['replicas']} replicas, {out['tracer_collisions']:,} counted tracer collisions, "
         f"{out['parameters']['gas_particles']} gas particles, {out['parameters']['tracers']} tracers "

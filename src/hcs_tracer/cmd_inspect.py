@@ -14,6 +14,7 @@ import math
 import os
 
 from .cli import UsageError
+from .point_options import FORCE_HELP
 
 HELP = ("what a file holds: run file, H5MD trajectory (--plot: its picture), collision log, "
         "or sweep store")
@@ -38,6 +39,7 @@ def add_parser(subparsers):
     p.add_argument("--collision-log", metavar="LOG.h5",
                    help="with --plot: mark the logged collisions (default: the frames at which a "
                         "tracer's velocity direction changed)")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.set_defaults(run=run)
     return p
 
@@ -77,10 +79,12 @@ def run(args) -> int:
         raise UsageError(f"--tracers must be >= 1; got {args.tracers}")
     if args.plot is not None:
         from .cmd_compare import check_plot_path
+        from .outputs import check_outputs
 
-        check_plot_path(args.plot)
+        fmt = check_plot_path(args.plot)
         if os.path.abspath(args.plot) == os.path.abspath(args.path):
             raise UsageError(f"--plot {args.plot} is the file to inspect: name another file")
+        check_outputs({"--plot": args.plot}, force=args.force)
     elif args.collision_log is not None:
         raise UsageError("--collision-log marks collisions in the picture: use it with --plot")
     try:
@@ -95,8 +99,12 @@ def run(args) -> int:
                 read_collision_log_metadata(args.collision_log)  # one line if it is not one
             from edmd.inspection import plot_run
 
-            plot_run(args.path, args.plot, tracers=args.tracers,
-                     collision_log=args.collision_log)
+            from .outputs import written_atomically
+
+            figure = plot_run(args.path, tracers=args.tracers, collision_log=args.collision_log)
+            with written_atomically(args.plot) as tmp:  # whole or not at all
+                figure.savefig(tmp, dpi=90, format=fmt,
+                               **({"pil_kwargs": {"optimize": True}} if fmt == "png" else {}))
             info["picture"] = args.plot
     except (KeyError, OSError, RuntimeError, TypeError, IndexError) as exc:
         # a reader met something no check foresaw: still one line, naming the file
@@ -158,7 +166,9 @@ def format_run(info: dict, path: str = "") -> str:
                 lines.append(f"    c{k + 2}/c{k + 1}                  {_num(ratios[k])}"
                              "  (this replica)")
         else:
-            lines.append("  summary         none (run interrupted before it finished)")
+            asked = info.get("replicas_requested")
+            of = f" after {len(reps)} of {asked} replicas" if asked else " before it finished"
+            lines.append(f"  summary         none (run interrupted{of})")
         for rep in reps[:1]:
             if rep.get("results"):
                 lines += _datasets(rep["results"], f"/replicas/{rep['index']:06d}/results")

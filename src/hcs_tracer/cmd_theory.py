@@ -15,9 +15,14 @@ import itertools
 
 import theory
 from analysis.json_values import json_text
-from theory._domain import check_dimension, check_positive, check_restitution
+from theory._domain import check_positive, check_restitution
 
 from .cli import UsageError
+from .point_options import add_dimension_argument, parse_dimension
+
+# A grid or a series this long is a typo (each point takes ~15 ms, and every value is printed).
+MAX_POINTS = 100_000
+MAX_TERMS = 100_000
 
 HELP = "closed forms: beta, T0/T, <omega>, Omega, 1/(1-Omega), Sonine l_e/l0, MSD time scales"
 
@@ -30,8 +35,7 @@ def add_parser(subparsers):
                    help="tracer-gas coefficient of restitution in (0, 1] (default: = --alpha)")
     p.add_argument("--mass-ratio", default="1", metavar="M", help="m0/m > 0 (default 1)")
     p.add_argument("--size-ratio", default="1", metavar="S", help="sigma0/sigma > 0 (default 1)")
-    p.add_argument("--dimension", default="3", metavar="D",
-                   help="3 for hard spheres (default), 2 for hard disks")
+    add_dimension_argument(p)
     p.add_argument("--kappa", default=1.0, type=float, metavar="K",
                    help="<r^2>/(2 l0^2) for the random-walk l_e/l0 "
                         "(default 1; ~1.0506 for elastic spheres with m0=m)")
@@ -62,18 +66,6 @@ def parse_list(option: str, text: str) -> list[float]:
     return values
 
 
-def parse_dimension(text) -> int:
-    """'2' or '3' -> int; anything else raises UsageError naming --dimension."""
-    try:
-        value = int(str(text).strip())
-    except ValueError:
-        value = text
-    try:
-        return check_dimension(value, "--dimension")
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-
-
 def grid_points(args) -> tuple[list[tuple[float, float, float, float]], bool]:
     """The (alpha, alpha0, m0/m, sigma0/sigma) points requested, and whether it is a grid."""
     alphas = parse_list("--alpha", args.alpha)
@@ -85,16 +77,21 @@ def grid_points(args) -> tuple[list[tuple[float, float, float, float]], bool]:
     check_positive("--kappa", args.kappa, "<r^2>/(2 l0^2)")
     check_positive("--chi", args.chi)
     check_positive("--chi0", args.chi0)
-    if args.terms < 0:
-        raise UsageError(f"--terms must be >= 0; got {args.terms}")
+    if not 0 <= args.terms <= MAX_TERMS:
+        raise UsageError(f"--terms must be in 0..{MAX_TERMS}; got {args.terms}")
     if args.alpha0 is None:
         pairs = [(a, a) for a in alphas]
         n_alpha0 = 1
     else:
         alpha0s = parse_list("--alpha0", args.alpha0)
         check_restitution("--alpha0", alpha0s)
-        pairs = list(itertools.product(alphas, alpha0s))
         n_alpha0 = len(alpha0s)
+    size = len(alphas) * n_alpha0 * len(masses) * len(sizes)
+    if size > MAX_POINTS:
+        raise UsageError(f"--alpha, --alpha0, --mass-ratio and --size-ratio span {size:,} points, "
+                         f"more than {MAX_POINTS:,}: give shorter lists")
+    if args.alpha0 is not None:
+        pairs = list(itertools.product(alphas, alpha0s))
     points = [(a, a0, m, s) for (a, a0), m, s in itertools.product(pairs, masses, sizes)]
     is_grid = max(len(alphas), n_alpha0, len(masses), len(sizes)) > 1
     return points, is_grid
