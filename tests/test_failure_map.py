@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import theory
-from edmd import EDMDParameters
+from edmd import EDMDParameters, box_length
 
 _PATH = Path(__file__).resolve().parents[1] / "validation" / "failure_map.py"
 _spec = importlib.util.spec_from_file_location("failure_map", _PATH)
@@ -20,14 +20,14 @@ _spec.loader.exec_module(fm)
 @pytest.mark.parametrize("alpha, density", [(0.5, 0.05), (0.9, 0.01), (0.2, 0.1)])
 def test_a_box_of_critical_particles_has_the_side_of_the_critical_length(alpha, density):
     n = float(fm.critical_particles(alpha, density))
-    # EDMD's own box of n spheres (all of them gas: the tracer is a gas particle) and L_c
-    p = EDMDParameters(alpha=alpha, alpha0=alpha, gas_particles=int(round(n)), density=density,
-                       allow_unstable=True)
-    assert p.box_length / p.critical_length == pytest.approx(1.0, rel=1e-3)
+    # EDMD's own box of n spheres (all of them gas: the tracer is a gas particle) and L_c; the
+    # box by edmd.box_length, since a replica of millions of spheres would not fit in memory
+    lc = EDMDParameters(alpha=alpha, alpha0=alpha, density=density,
+                        allow_unstable=True).critical_length
+    assert box_length(int(round(n)), density) / lc == pytest.approx(1.0, rel=1e-3)
     for f in (0.5, 2.0):
-        q = EDMDParameters(alpha=alpha, alpha0=alpha, density=density, allow_unstable=True,
-                           gas_particles=fm.particles_for(alpha, density, f))
-        assert q.box_length / q.critical_length == pytest.approx(f, rel=1e-3)
+        side = box_length(fm.particles_for(alpha, density, f), density)
+        assert side / lc == pytest.approx(f, rel=1e-3)
 
 
 def test_shear_growth_rate_vanishes_at_the_critical_length():
