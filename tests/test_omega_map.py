@@ -120,9 +120,9 @@ def test_a_csv_row_carries_the_deviations_with_their_errors():
 
 def _edmd(density=0.01, **kw):
     s = _summary(**kw)
-    s.update({"parameters": {"particles": 500, "density": density, "max_lag": 20},
-              "density": density, "tracers": 500, "box_length": 10.0, "critical_length": 40.0,
-              "collisions_per_tracer": 40, "clustering_warning": False})
+    s.update({"parameters": {"gas_particles": 500, "density": density, "max_lag": 20},
+              "density": density, "particles": 500, "tracers": 500, "box_length": 10.0,
+              "critical_length": 40.0, "collisions_per_tracer": 40, "clustering_warning": False})
     return s
 
 

@@ -236,7 +236,7 @@ def spot_row(edmd: dict, dsmc: dict, estimate: str) -> dict:
 
     row = {"estimate": estimate, "alpha": edmd["alpha"], "alpha0": edmd["alpha0"],
            "mass_ratio": edmd["mass_ratio"], "size_ratio": edmd["size_ratio"],
-           "particles": edmd["parameters"]["particles"], "density": edmd["density"],
+           "particles": edmd["particles"], "density": edmd["density"],
            "tracers": edmd["tracers"],
            "box_over_critical_length": edmd["box_length"] / edmd["critical_length"],
            "collisions_per_tracer": edmd["collisions_per_tracer"],
