@@ -69,6 +69,6 @@ def _invalidate_stale_cache(directory: Path = _HERE) -> bool:
 
 _invalidate_stale_cache()
 
-kernel = toolchain.jit(cache=True, refcounting=False, error_model="numpy")
-inline = toolchain.jit(cache=True, refcounting=False, error_model="numpy", inline="always")
-allocating = toolchain.jit(cache=True)
+kernel = toolchain.jit(refcounting=False, error_model="numpy")
+inline = toolchain.jit(refcounting=False, error_model="numpy", inline="always")
+allocating = toolchain.jit()
