@@ -40,7 +40,8 @@ from . import estimators as est
 from .events import CollisionEvents
 from .json_values import jsonable
 
-__all__ = ["TracerAccumulator", "log_collision_grid", "log_time_grid", "default_bins"]
+__all__ = ["TracerAccumulator", "log_collision_grid", "log_time_grid", "default_bins",
+           "check_msd_times"]
 
 FORMAT = "hcs-tracer-analysis"
 FORMAT_VERSION = 1
@@ -85,6 +86,17 @@ def log_time_grid(t_min: float, t_max: float, per_decade: int = 10) -> np.ndarra
 def log_time_points(t_min: float, t_max: float, per_decade: int) -> int:
     """Number of points of :func:`log_time_grid` (without making the grid)."""
     return max(2, int(np.ceil(per_decade * np.log10(t_max / t_min) - 1e-9)) + 1)
+
+
+def check_msd_times(times, unit: str) -> tuple:
+    """``times`` as a tuple of floats if they are strictly increasing, positive and finite (a
+    grid of ``msd_times``); otherwise ValueError naming msd_times and their ``unit``."""
+    t = np.asarray(times, dtype=float)
+    if (t.ndim != 1 or t.size == 0 or not np.all(np.isfinite(t)) or t[0] <= 0
+            or np.any(np.diff(t) <= 0)):
+        raise ValueError(f"msd_times must be strictly increasing positive finite times "
+                         f"({unit}); got {times!r}")
+    return tuple(float(v) for v in t)
 
 
 def equilibration_collisions(mass_ratio: float) -> float:
@@ -159,11 +171,7 @@ class TracerAccumulator:
         if msd_times is None:
             times = np.zeros(0, dtype=np.float64)
         else:
-            times = np.ascontiguousarray(msd_times, dtype=np.float64)
-            if (times.ndim != 1 or times.size == 0 or not np.all(np.isfinite(times))
-                    or times[0] <= 0 or np.any(np.diff(times) <= 0)):
-                raise ValueError(f"msd_times must be strictly increasing positive finite times "
-                                 f"(physical time since the origin), got {msd_times!r}")
+            times = np.array(check_msd_times(msd_times, "physical time since the origin"))
         self._opts = dict(
             n_tracers=n_tracers, max_lag=max_lag, msd_max_collisions=msd_max_collisions,
             discard=discard,

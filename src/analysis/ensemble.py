@@ -19,7 +19,7 @@ from . import estimators as est
 from .accumulator import TracerAccumulator
 from .json_values import jsonable
 
-__all__ = ["ReplicaResult", "ReplicaEnsemble", "run_summary"]
+__all__ = ["ReplicaResult", "ReplicaEnsemble", "run_summary", "msd_time_units"]
 
 # Keys of to_dict() that carry an estimate and its "_se" (docs/contracts.md), in order.
 _REPORTED = ("c", "ratios", "msd_per_collision", "mean_free_path", "mean_square_free_path",
@@ -140,6 +140,16 @@ class ReplicaEnsemble:
 
     def __repr__(self):
         return f"ReplicaEnsemble(replicas={self.replicas}, scalars={self.scalar_names})"
+
+
+def msd_time_units(frequency: str) -> dict:
+    """The "units" entries of the MSD in physical time (``msd_time_grid``, ``msd_time``): times
+    in the gas's mean free time tau(0) = 1/nu(0) at t = 0, ``frequency`` saying which nu."""
+    return {
+        "msd_time_grid": "physical HCS time since t = 0, in units of the gas's mean free time "
+                         f"tau(0) = 1/nu(0) at t = 0 ({frequency})",
+        "msd_time": "ell^2 (<R^2(t)>, R(t) = r(t) - r(0))",
+    }
 
 
 def run_summary(method: str, params, ensemble_dict: dict, *, seed: int,

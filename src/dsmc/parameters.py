@@ -9,7 +9,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 import theory
-from analysis import CollisionEvents, TracerAccumulator, equilibration_collisions
+from analysis import (CollisionEvents, TracerAccumulator, check_msd_times,
+                      equilibration_collisions)
 
 from . import _kernels as K
 
@@ -112,12 +113,8 @@ class DSMCParameters:
             raise ValueError(f"dt (time step in mean free times; 0 = exact) must be >= 0; "
                              f"got {self.dt!r}")
         if self.msd_times is not None:
-            times = np.asarray(self.msd_times, dtype=float)
-            if (times.ndim != 1 or times.size == 0 or not np.all(np.isfinite(times))
-                    or times[0] <= 0 or np.any(np.diff(times) <= 0)):
-                raise ValueError(f"msd_times must be strictly increasing positive finite times "
-                                 f"(units of tau(0)); got {self.msd_times!r}")
-            object.__setattr__(self, "msd_times", tuple(float(t) for t in times))
+            object.__setattr__(self, "msd_times", check_msd_times(self.msd_times,
+                                                                  "units of tau(0)"))
         _check_memory(self)
 
     @property

@@ -19,7 +19,7 @@ import numpy as np
 import theory
 from theory import point_summary
 from analysis import ReplicaEnsemble, ReplicaResult
-from analysis.ensemble import run_summary
+from analysis.ensemble import msd_time_units, run_summary
 
 from .parameters import DSMCParameters
 from .simulation import expected_collisions, simulate, units
@@ -34,12 +34,8 @@ MAX_AUTO_TRACERS = 50_000
 # persistence collisions, Eq. tilden) by default, up to MSD_TIME_MAX_WINDOW collisions.
 MSD_TIME_WINDOW_PERSISTENCE = 4
 MSD_TIME_MAX_WINDOW = 1024
-# the units of the time run's keys (msd_time_grid, msd_time, collisions_time), in "units"
-MSD_TIME_UNITS = {
-    "msd_time_grid": "physical HCS time since t = 0, in units of the gas's mean free time "
-                     "tau(0) = 1/nu(0) at t = 0 (nu of Eq. nut at the gas's temperature then)",
-    "msd_time": "ell^2 (<R^2(t)>, R(t) = r(t) - r(0))",
-}
+# the units of the time run's keys (msd_time_grid, msd_time), in "units"
+MSD_TIME_UNITS = msd_time_units("nu of Eq. nut at the gas's temperature then")
 DSMC_LAG_TOLERANCE = 10.0 ** -7.5   # (1e-5)^1.5: Omega^(K-1) < 1e-5 with K - 1 made 1.5x longer
 
 
@@ -105,17 +101,11 @@ def time_run_collisions(params: DSMCParameters) -> float:
 
 
 def reachable_time(params: DSMCParameters, collisions: float) -> float:
-    """The time t (units of tau(0)) with s0(t) = ``collisions`` (Eq. s0t inverted):
-    t_zeta expm1(N tau0(0)/t_zeta), N tau0(0) for alpha = 1.  It grows exponentially with the
-    budget in the HCS: the collisions grow only like ln t."""
+    """The time t (units of tau(0)) with s0(t) = ``collisions`` (Eq. s0t inverted,
+    :func:`theory.tracer_collisions_time`)."""
     p = params
-    tau0 = 1.0 / float(theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio,
-                                      dimension=p.dimension))
-    t_zeta = float(theory.cooling_time(p.alpha, dimension=p.dimension))
-    if not math.isfinite(t_zeta):
-        return collisions * tau0
-    x = collisions * tau0 / t_zeta
-    return t_zeta * math.expm1(x) if x < 700 else math.inf
+    return float(theory.tracer_collisions_time(collisions, p.alpha, p.alpha0, p.mass_ratio,
+                                               p.size_ratio, dimension=p.dimension))
 
 
 class ReplicaTask:

@@ -30,10 +30,12 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from analysis import CollisionEvents, TracerAccumulator, equilibration_collisions
+from analysis import (CollisionEvents, TracerAccumulator, check_msd_times,
+                      equilibration_collisions)
 
 __all__ = ["EDMDParameters", "TRACER_MODELS", "memory_estimate", "machine_memory",
-           "default_cell_size", "box_length", "carnahan_starling_chi", "CELL_OCCUPANCY"]
+           "default_cell_size", "box_length", "carnahan_starling_chi", "CELL_OCCUPANCY",
+           "LOG_FLOAT_MAX", "time_run_collisions"]
 
 SQRT_PI = math.sqrt(math.pi)
 
@@ -45,6 +47,10 @@ CELL_OCCUPANCY = 0.25
 
 #: Largest packing fraction random sequential insertion is asked to start from.
 MAX_PACKING_FRACTION = 0.3
+
+#: exp(709.78) is the largest float64: the HCS's physical time scale grows like exp(zeta s / 2)
+#: after s collisions per particle (the rescaled run keeps it as the factor Lambda).
+LOG_FLOAT_MAX = 709.0
 
 
 def carnahan_starling_chi(packing_fraction):
@@ -117,6 +123,13 @@ class EDMDParameters:
         this, each less than ``collapse_time`` (mean free times at T_ref) after
         the previous one, signals inelastic collapse
     overlap_check_interval : samples between full overlap checks
+    msd_times : physical HCS times t since the time origin t = 0 (the end of the transient),
+        in units of the gas's Enskog mean free time tau(0) = 1/nu(0) there (nu(0) =
+        4 sqrt(pi) n sigma^2 chi sqrt(T(0)/m), chi of :func:`carnahan_starling_chi` at the
+        packing fraction, T(0) the gas's temperature at t = 0), at which <R^2(t)> and <N(t)>
+        are measured (strictly increasing, > 0; see :func:`analysis.log_time_grid`).  None
+        (default): no time run.  The last one, T_MAX, must be reachable before the physical
+        time's scale overflows a float (:func:`time_run_collisions`, :data:`LOG_FLOAT_MAX`).
     """
 
     alpha: float
@@ -139,6 +152,7 @@ class EDMDParameters:
     collapse_collisions: int = 1000
     collapse_time: float = 1e-6
     overlap_check_interval: int = 10
+    msd_times: tuple | None = None
 
     def __post_init__(self):
         import theory
@@ -214,6 +228,10 @@ class EDMDParameters:
                 f"(L_c/l = {lc / self.mean_free_path:.2f}); the HCS would develop vortices and "
                 f"clusters. Use fewer particles (N_gas < {int(nmax)} at this density), a lower "
                 f"density, or --allow-unstable")
+        if self.msd_times is not None:
+            object.__setattr__(self, "msd_times", check_msd_times(self.msd_times,
+                                                                  "units of tau(0)"))
+            _check_time_run(self)
         need, have = memory_estimate(self), machine_memory()
         if have and need > have:
             per_tracer = _tracer_bytes(self)
@@ -366,7 +384,38 @@ class EDMDParameters:
         return default_cell_size(self.particles / L ** 3, self.contact_distance, L)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        if d["msd_times"] is None:
+            del d["msd_times"]   # a run without the time run records what it did before
+        else:
+            d["msd_times"] = list(d["msd_times"])
+        return d
+
+
+def time_run_collisions(params: EDMDParameters) -> float:
+    """Mean collisions per gas particle of the time run to T_MAX = msd_times[-1]: the gas's
+    s(T_MAX) = (t_zeta/tau(0)) ln(1 + T_MAX/t_zeta) (Eq. sself; T_MAX for alpha = 1)."""
+    import theory
+
+    return float(theory.gas_collisions(params.msd_times[-1], params.alpha))
+
+
+def _check_time_run(p: EDMDParameters) -> None:
+    """T_MAX must be reached before the physical time's scale Lambda overflows: the transient
+    and the time run cool the gas by exp(-zeta s) over s collisions per particle, and Lambda^2
+    ~ exp(zeta s) (zeta per collision, theory.cooling_rate_sonine)."""
+    import theory
+
+    zeta = float(theory.cooling_rate_sonine(p.alpha))
+    s = p.equilibration + time_run_collisions(p)
+    if zeta * s > LOG_FLOAT_MAX:
+        room = max(0.0, LOG_FLOAT_MAX / zeta - p.equilibration)
+        reach = float(theory.tracer_collisions_time(room, p.alpha, p.alpha, 1.0, 1.0))
+        raise ValueError(
+            f"msd_times: T_MAX = {p.msd_times[-1]:.4g} tau(0) takes about {s:.4g} collisions "
+            f"per particle with the transient, and the gas cools by exp(-{zeta * s:.4g}) over "
+            f"them, beyond what the physical time's scale factor holds in a float (at alpha = "
+            f"{p.alpha:g} the run reaches at most t ~ {reach:.3g} tau(0)): lower T_MAX")
 
 
 def _is_int(value) -> bool:
@@ -401,7 +450,7 @@ def _accumulator_bytes(p, tracers: int) -> int:
     """Bytes of a TracerAccumulator of ``tracers`` tracers, from two tiny ones (it is linear)."""
     def size(n):
         return TracerAccumulator(n, max_lag=p.max_lag, msd_max_collisions=p.msd_max_collisions,
-                                 discard=p.tracer_discard).memory_bytes
+                                 discard=p.tracer_discard, msd_times=p.msd_times).memory_bytes
     one, two = size(1), size(2)
     return one + (two - one) * (max(tracers, 1) - 1)
 

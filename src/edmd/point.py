@@ -14,13 +14,17 @@ import math
 import numpy as np
 
 from analysis import ReplicaEnsemble, ReplicaResult
-from analysis.ensemble import run_summary
+from analysis.ensemble import msd_time_units, run_summary
 
 from .parameters import EDMDParameters
 from .simulation import UNITS, expected_collisions, simulate
 
 __all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag", "point_parameters",
            "particles_for_box_fraction", "STABLE_BOX_FRACTION"]
+
+# the units of the time run's keys (msd_time_grid, msd_time), in "units"
+MSD_TIME_UNITS = msd_time_units("nu of Eq. nut with the Enskog chi of Carnahan-Starling at the "
+                                "gas's temperature then, edmd.simulation.origin_mean_free_time")
 
 # Box edge as a fraction of L_c chosen by default for EDMD cross-checks: well
 # below the shear instability (its growth rate vanishes at L_c, so 0.6 L_c
@@ -147,9 +151,14 @@ def summarise(params: EDMDParameters, results, *, seed: int, wall_seconds=None,
     if tracer_collisions_requested is None:
         tracer_collisions_requested = p.tracer_collisions * len(results)
     units = dict(UNITS, summary_length="ell = 1/(sqrt2 pi n sigma^2) for mean_free_path(s)")
+    if p.msd_times is not None:
+        units.update(MSD_TIME_UNITS)
     out = run_summary("edmd", p, d, seed=seed,
                       tracer_collisions_requested=tracer_collisions_requested, units=units,
                       leave_out=_NOT_AVERAGED)
+    if p.msd_times is not None:
+        for k in ("msd_time", "msd_time_se"):
+            out[k] = [None if v is None else v / ell ** 2 for v in out[k]]
     for key, power in (("mean_free_path", 1), ("mean_square_free_path", 2)):
         out[key + "_sigma"] = out.get(key)
         out[key + "_sigma_se"] = out.get(key + "_se")

@@ -47,7 +47,8 @@ from ._loop import run_events, run_events_arguments
 from ._placement import outside_spheres, random_sequential_insertion
 from ._predict import initialise_events, initialise_tracer_events
 from ._queue import cq_ring_slots, next_event_time
-from .parameters import SQRT_PI, EDMDParameters, _buffer_rows, _check_int
+from .parameters import (SQRT_PI, EDMDParameters, _buffer_rows, _check_int,
+                         time_run_collisions)
 
 __all__ = ["EDMDState", "EDMDSimulation", "simulate", "expected_collisions", "compile_kernels",
            "ClusteringWarning", "InelasticCollapseError", "OverlapError", "UNITS"]
@@ -505,6 +506,25 @@ class EDMDSimulation:
         pos, img = self.tracer_positions()
         return pos + self.state.L * img
 
+    def tracer_unwrapped_positions(self) -> np.ndarray:
+        """(N_t, 3) unwrapped positions of the tracers at the current MD time, in their
+        analysis index order (the test particles, or the spheres of the box that are
+        tracers)."""
+        if self.state.n_test:
+            return self.unwrapped_tracer_positions()
+        ids = self.state.tracer_id
+        box = ids >= 0
+        out = np.empty((self.params.tracers, 3))
+        out[ids[box]] = self.unwrapped_positions()[box]
+        return out
+
+    @property
+    def tracer_collisions(self) -> int:
+        """Tracer collisions so far, rows or not (two per collision when every gas particle
+        is a tracer)."""
+        c = self.state.counters
+        return int(2 * c[C_COLL_GG] if self.params.all_gas_tracers else c[C_COLL_TG])
+
     def min_gap(self):
         """(min |r_ij|/sigma_ij - 1, i, j) over interacting pairs of the box at the current time."""
         st = self.state
@@ -702,6 +722,9 @@ def expected_collisions(params: EDMDParameters) -> float:
     model of the slowest tracer, ~ 4/sqrt(Q) extra."""
     p = params
     transient = math.ceil(p.equilibration * p.particles / 2)
+    if p.msd_times is not None:
+        # the time run: s(T_MAX) collisions per sphere of the box (Eq. sself), as the transient
+        transient += math.ceil(time_run_collisions(p) * p.particles / 2)
     q = p.tracer_discard + p.collisions_per_tracer
     rows = p.emitted_rows * (1.0 + 4.0 / math.sqrt(q))
     if p.all_gas_tracers:
@@ -714,14 +737,16 @@ def expected_collisions(params: EDMDParameters) -> float:
 
 
 def expected_counted_collisions(params: EDMDParameters) -> float:
-    """Estimated collisions after the transient between spheres of the box (gas-gas and, for
+    """Estimated collisions after the transient (and the time run, with ``msd_times``)
+    between spheres of the box (gas-gas and, for
     real tracers, tracer-gas): the ones that cool the gas.  Test particles' collisions are
     not among them (the gas does not feel them)."""
     p = params
     total = expected_collisions(p)
     if p.tracer_model == "test":
         total /= 1.0 + _tracer_per_gas_collision(p)  # the gas-gas share
-    return max(0.0, total - math.ceil(p.equilibration * p.particles / 2))
+    before = p.equilibration + (0.0 if p.msd_times is None else time_run_collisions(p))
+    return max(0.0, total - math.ceil(before * p.particles / 2))
 
 
 def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=None, *,
@@ -803,18 +828,20 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
         report()
         if st.next_event_time() == np.inf:
             break
-    n_transient = len(series)
-    g0, c0 = _counter_snapshot(sim)
-    wall_prod0 = _time.perf_counter()
     # Each tracer emits E + Q rows and the accumulator drops its first E (p.tracer_discard):
     # without it, <v1>/<v2> at alpha = 0.8 came out 1.0561, 1.0572, 1.0579 for Q = 100, 200,
     # 400 (an O(1/Q) bias of the first collisions' velocities; DSMC 1.0584).
     discard = p.tracer_discard
+    acc = TracerAccumulator(p.tracers, max_lag=p.max_lag, msd_max_collisions=p.msd_max_collisions,
+                            discard=discard, msd_times=p.msd_times)
+    timed = {}
+    if p.msd_times is not None:
+        timed = _time_run(sim, acc, take_sample, report, per_sample, box_clock)
+    n_transient = len(series)
+    g0, c0 = _counter_snapshot(sim)
+    wall_prod0 = _time.perf_counter()
     sim.start_counting(quota + discard)
     total = p.emitted_rows
-
-    acc = TracerAccumulator(p.tracers, max_lag=p.max_lag, msd_max_collisions=p.msd_max_collisions,
-                            discard=discard)
     counted = [0]
     writer = None
     log = None
@@ -888,10 +915,69 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
     wall_prod = _time.perf_counter() - wall_prod0
     scalars = _scalars(sim, p, g0, c0, series[n_transient:], wall, wall_prod)
     scalars["clustering_warning"] = 1.0 if warned else 0.0
+    scalars.update(timed)
     keys = sorted({k for s in series for k in s})
     ser = {k: np.array([s.get(k, np.nan) for s in series]) for k in keys}
     ser["production_start"] = n_transient
     return ReplicaResult(acc, scalars, ser)
+
+
+def origin_mean_free_time(sim) -> float:
+    """tau(0) = 1/nu(0) of the gas now (the time origin of ``msd_times``), in physical time
+    units: nu(0) = 4 sqrt(pi) n sigma^2 chi sqrt(T(0)/m), Eq. nut with the Enskog factor chi
+    (Carnahan-Starling at the packing fraction of the box) at the gas's temperature T(0)."""
+    import theory
+
+    from .parameters import carnahan_starling_chi
+
+    p = sim.params
+    chi = float(carnahan_starling_chi(p.packing_fraction))
+    return 1.0 / float(theory.collision_frequency(p.density, sim.sample()["temperature"],
+                                                  chi=chi))
+
+
+def _time_run(sim, acc, take_sample, report, per_sample, box_clock) -> dict:
+    """The time run: t = 0 now, every tracer mid-flight; R(t) and N(t) of every tracer until
+    t >= msd_times[-1] (units of tau(0), :func:`origin_mean_free_time`).
+
+    Every tracer collision is a row (no quota) folded by ``acc.accumulate_timed`` with its
+    physical time since the origin; the diagnostic samples go on as in the transient.
+    Returns the run's scalars.
+    """
+    p = sim.params
+    origin = sim.sample()
+    tau = origin_mean_free_time(sim)
+    t0 = sim.physical_time
+    t_max = p.msd_times[-1]
+    # a hair beyond T_MAX, so that round-off of the physical clock cannot stop short of it
+    t_stop = t0 + t_max * tau * (1.0 + 1e-9)
+    g0, tr0 = sim.gas_collisions, sim.tracer_collisions
+    sim.start_counting(None)
+    acc.set_time_origin(sim.tracer_unwrapped_positions(), 0.0)
+
+    def timed(chunk, tphys):
+        acc.accumulate_timed(chunk, (tphys - t0) / tau)
+
+    next_sample = sim.box_collisions + per_sample
+    while (sim.physical_time - t0) / tau < t_max:
+        events = sim.events
+        sim.advance(physical_time=t_stop, on_events=timed, **{box_clock: next_sample})
+        report()
+        if sim.box_collisions >= next_sample:
+            take_sample()
+            next_sample += per_sample
+        if sim.state.next_event_time() == np.inf or sim.events == events:
+            raise ValueError("no further events in the time run (all particles at rest?)")
+    t_end = (sim.physical_time - t0) / tau
+    acc.observe_positions(sim.tracer_unwrapped_positions(), t_end)
+    end = sim.sample()
+    return {"msd_time_mean_free_time": tau,
+            "msd_time_origin_temperature_ratio": float(origin.get("temperature_ratio", 1.0)),
+            "msd_time_origin_a2": float(origin["a2"]),
+            "msd_time_end": float(t_end),
+            "msd_time_end_temperature": float(end["temperature"] / origin["temperature"]),
+            "msd_time_gas_collisions": int(sim.gas_collisions - g0),
+            "msd_time_tracer_collisions": int(sim.tracer_collisions - tr0)}
 
 
 def _scalars(sim, p, g0, c0, samples, wall, wall_prod):

@@ -37,6 +37,7 @@ from .hcs import (
     temperature_ratio,
     tracer_collision_frequency,
     tracer_collisions,
+    tracer_collisions_time,
     tracer_cooling_time,
     tracer_mean_free_path,
     upsilon,
@@ -84,7 +85,8 @@ __all__ = [
     # HCS (Sec. II)
     "beta", "temperature_ratio", "upsilon", "collision_frequency_ratio", "collision_frequency",
     "tracer_collision_frequency", "reduced_cooling_rate", "cooling_time", "tracer_cooling_time",
-    "haff_temperature", "gas_collisions", "tracer_collisions", "mean_free_path",
+    "haff_temperature", "gas_collisions", "tracer_collisions", "tracer_collisions_time",
+    "mean_free_path",
     "tracer_mean_free_path", "hcs_fourth_cumulant", "cooling_rate_sonine",
     "collision_frequency_sonine", "reduced_shear_viscosity", "critical_length",
     # persistence (Sec. V, Apps. A, B)

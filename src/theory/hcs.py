@@ -49,6 +49,7 @@ __all__ = [
     "haff_temperature",
     "gas_collisions",
     "tracer_collisions",
+    "tracer_collisions_time",
     "mean_free_path",
     "tracer_mean_free_path",
     "hcs_fourth_cumulant",
@@ -269,6 +270,26 @@ def tracer_collisions(t, alpha, alpha0, mass_ratio, size_ratio, *, chi=1.0, chi0
                              dimension=dimension))
     tz = np.asarray(cooling_time(alpha, dimension=dimension))
     return scalar_or_array(ups * _collisions_up_to(t, tz))
+
+
+def tracer_collisions_time(n, alpha, alpha0, mass_ratio, size_ratio, *, chi=1.0, chi0=1.0,
+                           dimension=3):
+    """The time t (units of tau(0)) by which the tracer has collided n times on average:
+    Eq. s0t inverted, t = t_zeta expm1(n tau0(0)/t_zeta) (n tau0(0) for alpha = 1; +inf where
+    it overflows).  The gas's own s(t) inverted is the equal tracer (alpha0 = alpha, m0/m =
+    sigma0/sigma = 1).  The time grows exponentially with n in the HCS: the collisions grow
+    only like ln t."""
+    n = check_nonnegative("n", n, "number of collisions")
+    ups = np.asarray(upsilon(alpha, alpha0, mass_ratio, size_ratio, chi=chi, chi0=chi0,
+                             dimension=dimension))
+    tz = np.asarray(cooling_time(alpha, dimension=dimension)) * np.ones_like(ups)
+    finite = np.isfinite(tz)
+    tz_safe = np.where(finite, tz, 1.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        x = n / (ups * tz_safe)
+        t = np.where(finite, np.where(x < 700, tz_safe * np.expm1(np.minimum(x, 700)), np.inf),
+                     n / ups)
+    return scalar_or_array(t)
 
 
 def mean_free_path(density, *, sigma=1.0, chi=1.0, dimension=3):
