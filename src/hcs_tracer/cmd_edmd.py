@@ -15,7 +15,8 @@ import sys
 import warnings
 
 from .cli import UsageError, in_option_names
-from .point_options import add_point_arguments, add_run_arguments, check_point_and_run, parse_count
+from .point_options import (add_msd_times_argument, add_point_arguments, add_run_arguments,
+                            check_point_and_run, parse_count, parse_msd_times)
 
 HELP = "event-driven MD of the HCS with tracers: the DSMC measures from a different dynamics"
 
@@ -70,6 +71,7 @@ def add_parser(subparsers):
                    help="lags k = 1..K of <r1.rk> (default: from Omega, 16..64)")
     g.add_argument("--msd-max-collisions", type=int, default=None, metavar="N",
                    help="largest MSD window (default 2K)")
+    add_msd_times_argument(g)
     p.set_defaults(run=run)
     return p
 
@@ -77,7 +79,7 @@ def add_parser(subparsers):
 # EDMDParameters fields that are options of the same name: their messages name the option
 OPTION_FIELDS = ("particles", "density", "tracers", "tracer_fraction", "tracer_model",
                  "tracer_collisions", "equilibration", "cell_size", "rescale_fraction", "tc",
-                 "max_lag", "msd_max_collisions")
+                 "max_lag", "msd_max_collisions", "msd_times")
 
 
 def build_parameters(args):
@@ -94,6 +96,7 @@ def build_parameters(args):
                          "with --frame-clock physical)")
     if args.log_tracers is not None and args.log_tracers < 1:
         raise UsageError(f"--log-tracers must be >= 1; got {args.log_tracers}")
+    msd_times = parse_msd_times(getattr(args, "msd_times", None))
     total = parse_count(args.tracer_collisions)
     per_replica = -(-total // args.replicas)
     max_lag = args.max_lag if args.max_lag is not None else default_max_lag(
@@ -106,7 +109,8 @@ def build_parameters(args):
     fields = dict(density=args.density, tracer_collisions=per_replica,
                   equilibration=args.equilibration, cell_size=args.cell_size,
                   rescale_fraction=args.rescale_fraction, tc=args.tc,
-                  allow_unstable=args.allow_unstable, max_lag=max_lag, msd_max_collisions=msd)
+                  allow_unstable=args.allow_unstable, max_lag=max_lag, msd_max_collisions=msd,
+                  msd_times=msd_times)
     try:
         if args.tracers is None:
             params = EDMDParameters.from_fraction(
@@ -198,28 +202,31 @@ def counted_collisions_per_particle(params) -> float:
     return 2.0 * expected_counted_collisions(params) / params.particles
 
 
-# exp(709.78) is the largest float64: the HCS's physical time scale grows like exp(zeta s / 2)
-LOG_FLOAT_MAX = 709.0
-
-
 def check_physical_time(params) -> None:
     """The physical HCS time of a replica must stay a finite float.
 
     After s collisions per particle the gas has cooled by exp(-zeta s) (zeta: the cooling rate
     per collision, theory.cooling_rate_sonine), and the MD run, rescaled to its reference
     temperature, keeps the physical time's scale factor lambda, lambda^2 ~ exp(zeta s).  Beyond
-    zeta s ~ 709 that overflows: refused before the run instead of failing at its end."""
+    zeta s ~ 709 (edmd.parameters.LOG_FLOAT_MAX) that overflows: refused before the run instead
+    of failing at its end.  The time run of ``--msd-times`` comes before the counted run
+    (edmd.parameters.time_run_collisions)."""
     import theory
+    from edmd.parameters import LOG_FLOAT_MAX, time_run_collisions
 
     zeta = float(theory.cooling_rate_sonine(params.alpha))
-    s = params.equilibration + counted_collisions_per_particle(params)
+    timed = 0.0 if params.msd_times is None else time_run_collisions(params)
+    s = params.equilibration + timed + counted_collisions_per_particle(params)
     if zeta * s > LOG_FLOAT_MAX:
+        fix = ("ask for fewer collisions per replica (more --replicas, fewer "
+               "--tracer-collisions, or more --particles)")
+        if timed:
+            fix += " or a smaller T_MAX of --msd-times"
         raise UsageError(
             f"--tracer-collisions: about {s:.3g} collisions per particle per replica cool the gas "
             f"by exp(-{zeta * s:.3g}), beyond what a float holds (the physical time's scale "
             f"overflows after ~{LOG_FLOAT_MAX / zeta:.0f} collisions per particle at alpha = "
-            f"{params.alpha:g}): ask for fewer collisions per replica (more --replicas, fewer "
-            "--tracer-collisions, or more --particles)")
+            f"{params.alpha:g}): {fix}")
 
 
 def trajectory_frames(params, frame_interval: float, frame_clock: str) -> float:
