@@ -151,3 +151,14 @@ def test_edmd_human_output_has_the_time_rows(capsys):
     assert "t/tau(0)     <R^2(t)> (ell^2)          <N(t)>" in text
     rows = text[text.index("t/tau(0)"):].splitlines()[1:3]
     assert [float(r.split()[0]) for r in rows] == [0.01, 0.1]
+
+
+def test_edmd_msd_times_beyond_the_budget_say_what_it_reaches(capsys):
+    # elastic: s0(t) = Upsilon t, Upsilon = 0.4871 at m0/m = 2, sigma0/sigma = 1/2 (Eq. nu0nu);
+    # 6000 / (2 x 300) = 10 collisions per tracer reach t = 10/Upsilon = 20.5 tau(0)
+    assert main(["edmd", *EDMD_SMALL, "--alpha", "1", "--alpha0", "1",
+                 "--msd-times", "1e-2:1e3"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("hcs-tracer edmd: error: --msd-times")
+    assert "more than the 10 per tracer" in err and "reaches t ~ 20.5 tau(0)" in err, err
+    assert "--tracer-collisions" in err

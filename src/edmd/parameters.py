@@ -401,11 +401,26 @@ def time_run_collisions(params: EDMDParameters) -> float:
 
 
 def _check_time_run(p: EDMDParameters) -> None:
-    """T_MAX must be reached before the physical time's scale Lambda overflows: the transient
-    and the time run cool the gas by exp(-zeta s) over s collisions per particle, and Lambda^2
-    ~ exp(zeta s) (zeta per collision, theory.cooling_rate_sonine)."""
+    """The time run to T_MAX must fit the budget and the float range.
+
+    Budget (DSMC's rule): its s0(T_MAX) collisions per tracer (Eq. s0t) must not exceed the
+    counted run's Q per tracer, so that a run costs at most about twice what it counts.
+    Float range: T_MAX must be reached before the physical time's scale Lambda overflows: the
+    transient and the time run cool the gas by exp(-zeta s) over s collisions per particle,
+    and Lambda^2 ~ exp(zeta s) (zeta per collision, theory.cooling_rate_sonine)."""
     import theory
 
+    point = (p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)
+    per_tracer = float(theory.tracer_collisions(p.msd_times[-1], *point))
+    quota = p.collisions_per_tracer
+    if per_tracer > quota:
+        reach = float(theory.tracer_collisions_time(quota, *point))
+        raise ValueError(
+            f"msd_times: T_MAX = {p.msd_times[-1]:.4g} tau(0) takes about s0(T_MAX) = "
+            f"{per_tracer:.4g} collisions per tracer (Eq. s0t), more than the {quota} per "
+            f"tracer that tracer_collisions={p.tracer_collisions} per replica counts with "
+            f"{p.tracers} tracers; this budget reaches t ~ {reach:.3g} tau(0): raise "
+            f"tracer_collisions or lower T_MAX")
     zeta = float(theory.cooling_rate_sonine(p.alpha))
     s = p.equilibration + time_run_collisions(p)
     if zeta * s > LOG_FLOAT_MAX:
