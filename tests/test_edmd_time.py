@@ -118,3 +118,28 @@ def test_msd_times_are_validated():
     with pytest.raises(ValueError, match=r"msd_times: T_MAX = 1e\+300 .*lower T_MAX"):
         EDMDParameters(0.3, 0.3, gas_particles=500, msd_times=(1.0, 1e300))
     assert _params("test").to_dict()["msd_times"] == pytest.approx(list(GRID))
+
+
+@pytest.mark.slow
+def test_low_density_edmd_matches_dsmc_in_physical_time():
+    """alpha = 0.8, the equal tracer, n sigma^3 = 0.005: EDMD's <R^2(t)> against DSMC's at t =
+    0.1 .. 30 tau(0), within 3 combined SE (8 replicas each).  The Enskog gas is the Boltzmann
+    gas with every rate times chi, so in units of tau(0) = 1/nu_E(0) and ell_E = ell/chi the
+    two agree; EDMD's msd_time is in sigma^2, DSMC's in ell^2 (ell = 1/(sqrt2 pi n sigma^2))."""
+    from analysis import ReplicaEnsemble
+    from dsmc import DSMCParameters
+    from dsmc import simulate as dsmc_simulate
+
+    grid = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0)
+    pe = EDMDParameters(0.8, 0.8, gas_particles=2000, density=0.005, tracer_collisions=2000 * 20,
+                        max_lag=2, msd_max_collisions=2, msd_times=grid)
+    edmd = ReplicaEnsemble.from_results([simulate(pe, seed=s) for s in range(8)])
+    pd = DSMCParameters(0.8, 0.8, gas_particles=2000, tracers=2000, max_lag=2,
+                        msd_max_collisions=2, msd_times=grid)
+    dsmc = ReplicaEnsemble.from_results([dsmc_simulate(pd, s, 2000 * 20) for s in range(8)])
+    chi = float(carnahan_starling_chi(pe.packing_fraction))
+    ell = pe.mean_free_path / chi
+    r2_e, se_e = (np.asarray(v) / ell ** 2 for v in edmd.estimate("msd_time"))
+    r2_d, se_d = (np.asarray(v) for v in dsmc.estimate("msd_time"))
+    z = (r2_e - r2_d) / np.hypot(se_e, se_d)
+    assert np.all(np.abs(z) < 3), (r2_e, r2_d, z)
