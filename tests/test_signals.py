@@ -21,10 +21,17 @@ pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="re
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 
 
+def _as_from_a_terminal():
+    # A child inherits an ignored SIGINT (as a shell's background job does, on purpose), and
+    # Python then installs no KeyboardInterrupt handler: start every run as a terminal would.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(argv, cwd):
     env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
     return subprocess.Popen([sys.executable, "-m", "hcs_tracer.cli", *argv], cwd=cwd, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_as_from_a_terminal)
 
 
 def children(pid) -> list[int]:
