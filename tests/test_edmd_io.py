@@ -388,11 +388,14 @@ def test_collision_log_roundtrip_with_tracer_subset(tmp_path):
     np.testing.assert_array_equal(pt, chunks[0].time)
 
 
-DISTINCT = dict(alpha=0.8, alpha0=0.8, mass_ratio=2.0, size_ratio=1.0, particles=300,
-                density=0.05, tracer_fraction=0.1, tracer_collisions=400, transient=2.0,
-                max_lag=4, msd_max_collisions=4)
+# real tracer spheres: 30 of the 300 spheres of the box
+DISTINCT = dict(alpha=0.8, alpha0=0.8, mass_ratio=2.0, size_ratio=1.0, gas_particles=270,
+                tracers=30, tracer_model="real", density=0.05, tracer_collisions=400,
+                equilibration=2.0, max_lag=4, msd_max_collisions=4)
 # the tracer is a gas particle: every particle is counted
-EQUAL = dict(DISTINCT, mass_ratio=1.0, tracer_collisions=3000)
+EQUAL = dict(DISTINCT, mass_ratio=1.0, gas_particles=300, tracers=None, tracer_collisions=3000)
+# test particles beside 270 gas spheres
+TEST = dict(DISTINCT, tracers=60, tracer_model="test", tracer_collisions=600)
 
 
 @pytest.fixture(scope="module")
@@ -401,7 +404,7 @@ def edmd_runs(tmp_path_factory):
     from edmd import EDMDParameters, simulate
 
     out = {}
-    for name, kw in (("distinct", DISTINCT), ("equal", EQUAL)):
+    for name, kw in (("distinct", DISTINCT), ("equal", EQUAL), ("test", TEST)):
         p = EDMDParameters(**kw)
         path = tmp_path_factory.mktemp(name) / "edmd.h5md"
         simulate(p, 11, trajectory=path, frame_interval=2.0)
@@ -417,7 +420,7 @@ def test_real_edmd_trajectory_opens_in_mdanalysis(edmd_runs):
     t = read_frames(path)
     assert t.n_frames >= 3 and t.complete
     assert np.all(np.diff(t.time) > 0) and np.all(np.diff(t.physical_time) > 0)
-    assert t.seed == 11 and t.parameters["alpha"] == 0.8 and t.parameters["particles"] == 300
+    assert t.seed == 11 and t.parameters["alpha"] == 0.8 and t.parameters["gas_particles"] == 270
 
     # The dynamics is deterministic given the seed: rerun to the last frame's MD time.
     sim = EDMDSimulation(p, 11)
@@ -433,7 +436,7 @@ def test_real_edmd_trajectory_opens_in_mdanalysis(edmd_runs):
     assert u.trajectory.n_frames == t.n_frames
     u.trajectory[-1]
     tracers = u.select_atoms("type tracer")
-    assert len(tracers) == p.n_tracers
+    assert len(tracers) == p.tracers
     np.testing.assert_allclose(tracers.masses, 2.0)
     np.testing.assert_allclose(u.atoms.radii, sim.state.rad)
     np.testing.assert_allclose(u.dimensions[:3], p.box_length, rtol=1e-6)
@@ -447,18 +450,23 @@ def test_real_edmd_trajectory_opens_in_mdanalysis(edmd_runs):
     np.testing.assert_allclose(unwrapped.atoms.positions, r, rtol=0, atol=2e-7 * np.abs(r).max())
 
 
-@pytest.mark.parametrize("mode", ["distinct", "equal"])
+@pytest.mark.parametrize("mode", ["distinct", "equal", "test"])
 def test_counted_tracers_are_labelled_tracer_in_every_mode(edmd_runs, mode):
+    # real tracers are spheres of the box; test particles follow the box's spheres
     p, path = edmd_runs[mode]
-    n = p.particles if mode == "equal" else round(p.tracer_fraction * p.particles)
-    assert p.n_tracers == n  # 300 (every particle) or 30
+    n, gas = {"distinct": (30, 270), "equal": (300, 0), "test": (60, 270)}[mode]
+    assert p.tracers == n
     with h5py.File(path, "r") as f:
         assert f["parameters"].attrs["n_tracers"] == n
+        assert f["parameters"].attrs["tracer_model"] == ("test" if mode == "test" else "real")
         species = f["particles/trajectory/species"][()]
-    assert np.count_nonzero(species == 1) == n
+    assert np.count_nonzero(species == 1) == n and species.size == n + gas
     u = universe(path)
     assert len(u.select_atoms("type tracer")) == n
-    assert len(u.select_atoms("type gas")) == p.particles - n
+    assert len(u.select_atoms("type gas")) == gas
+    if mode == "test":
+        np.testing.assert_allclose(u.select_atoms("type tracer").masses, 2.0)
+        np.testing.assert_allclose(u.select_atoms("type tracer").radii, 0.5)
     u.trajectory.close()
 
 
@@ -466,7 +474,7 @@ def test_rescale_factors_from_frames_equal_the_simulators(edmd_runs):
     """Lambda = d(HCS time)/d(MD time) from free flights between frames, against the simulator's
     own product of rescaling factors at each frame (an independent rerun to the frame times)."""
     from edmd import EDMDSimulation
-    from edmd import _kernels as K
+    from edmd import _layout as K
     from edmd.inspection import rescale_factors, temperatures
 
     p, path = edmd_runs["distinct"]
@@ -503,7 +511,7 @@ def test_mdanalysis_einstein_msd_equals_the_stored_positions(edmd_runs):
                                for lag in range(1, frames)])
     u = universe(path)
     msd = EinsteinMSD(u, select="type tracer", msd_type="xyz", fft=False).run()
-    assert msd.n_particles == p.particles and msd.n_frames == frames >= 5
+    assert msd.n_particles == p.gas_particles and msd.n_frames == frames >= 5
     np.testing.assert_allclose(msd.results.timeseries, direct, rtol=2e-5, atol=1e-9)
     np.testing.assert_allclose(msd.results.delta_t_values, np.arange(frames) * 2.0, rtol=1e-9)
     wrapped = EinsteinMSD(universe(path, unwrap=False), select="type tracer", fft=False).run()

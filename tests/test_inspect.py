@@ -9,12 +9,13 @@ from hcs_tracer.cli import main
 import strict_json
 from test_edmd_io import hdf5_maker, killed_writer, lookalike_files
 
-RUN = dict(alpha=0.8, alpha0=0.8, mass_ratio=2.0, size_ratio=1.0, particles=300, density=0.05,
-           tracer_fraction=0.1, transient=2.0, max_lag=4, msd_max_collisions=4)
+# 30 real tracer spheres among the 300 of the box
+RUN = dict(alpha=0.8, alpha0=0.8, mass_ratio=2.0, size_ratio=1.0, gas_particles=270, tracers=30,
+           tracer_model="real", density=0.05, equilibration=2.0, max_lag=4, msd_max_collisions=4)
 OPTIONS = ["--alpha", "0.8", "--mass-ratio", "2", "--particles", "300", "--density", "0.05",
-           "--tracer-fraction", "0.1", "--transient", "2", "--max-lag", "4",
-           "--msd-max-collisions", "4", "--tracer-collisions", "600", "--replicas", "1",
-           "--seed", "5", "--frame-interval", "2", "--quiet", "--json"]
+           "--tracer-model", "real", "--tracer-fraction", "0.1", "--transient", "2",
+           "--max-lag", "4", "--msd-max-collisions", "4", "--tracer-collisions", "600",
+           "--replicas", "1", "--seed", "5", "--frame-interval", "2", "--quiet", "--json"]
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +49,7 @@ def test_inspect_trajectory(run, capsys):
     info = inspect_json(capsys, run["trajectory"])
     assert info["kind"] == "trajectory" and info["complete"] and info["status"] == "complete"
     assert info["frames"] == t.n_frames >= 3 and info["frames_partial"] == 0
-    assert info["particles"] == 300 and info["n_tracers"] == p.n_tracers == 30
+    assert info["particles"] == 300 and info["n_tracers"] == p.tracers == 30
     assert info["species"] == [{"name": "gas", "count": 270, "masses": [1.0], "radii": [0.5]},
                                {"name": "tracer", "count": 30, "masses": [2.0], "radii": [0.5]}]
     assert info["box"] == [pytest.approx(p.box_length, rel=1e-12)] * 3

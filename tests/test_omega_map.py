@@ -59,7 +59,7 @@ def test_a_spot_check_is_an_edmd_sweep_of_one_point_with_the_tracer_options(tmp_
     assert (p.alpha, p.alpha0, p.mass_ratio, p.size_ratio, p.density) == (
         0.7, 0.7, 5.623, 0.5, 0.01)
     assert p.tracer_fraction == om.EDMD_TRACERS["tracer_fraction"] and not p.equal_tracer
-    assert p.n_tracers == round(p.tracer_fraction * om.EDMD_RUN["full"]["particles"])
+    assert p.tracers == round(p.tracer_fraction * om.EDMD_RUN["full"]["particles"])
     assert p.collisions_per_tracer == 1000 and point.replicas == om.EDMD_RUN["full"]["replicas"]
     assert p.box_length < p.critical_length
     # a gas-particle tracer: every sphere is one, and Q is at least 2 (K + 1)
@@ -120,9 +120,9 @@ def test_a_csv_row_carries_the_deviations_with_their_errors():
 
 def _edmd(density=0.01, **kw):
     s = _summary(**kw)
-    s.update({"parameters": {"particles": 500, "density": density, "max_lag": 20},
-              "density": density, "tracers": 500, "box_length": 10.0, "critical_length": 40.0,
-              "collisions_per_tracer": 40, "clustering_warning": False})
+    s.update({"parameters": {"gas_particles": 500, "density": density, "max_lag": 20},
+              "density": density, "particles": 500, "tracers": 500, "box_length": 10.0,
+              "critical_length": 40.0, "collisions_per_tracer": 40, "clustering_warning": False})
     return s
 
 

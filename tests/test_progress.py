@@ -89,11 +89,11 @@ def test_dsmc_bar_counts_every_collision_and_its_eta_is_sane(bars):
 def test_edmd_bar_counts_the_transient_and_its_eta_is_sane(bars):
     from edmd import EDMDParameters
 
-    p = EDMDParameters(alpha=0.8, alpha0=0.8, particles=2000, tracer_collisions=200_000,
+    p = EDMDParameters(alpha=0.8, alpha0=0.8, gas_particles=2000, tracer_collisions=200_000,
                        max_lag=8, msd_max_collisions=16)
     out = points.edmd_point(p, replicas=2, seed=1, workers=1, quiet=True)
     (bar,) = bars
-    transient = 2 * (p.transient * p.particles // 2)
+    transient = 2 * (p.equilibration * p.particles // 2)
     assert bar.n >= out["collisions"] + transient    # production and transient collisions
     assert abs(bar.n / bar.initial_total - 1) < 0.1
     assert bar.total == bar.n

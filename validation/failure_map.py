@@ -106,7 +106,7 @@ def run_shear(task):
     from edmd.simulation import EDMDSimulation
 
     c0 = time.process_time()
-    p = EDMDParameters(alpha=task["alpha"], alpha0=task["alpha"], particles=task["particles"],
+    p = EDMDParameters(alpha=task["alpha"], alpha0=task["alpha"], gas_particles=task["particles"],
                        density=task["density"], allow_unstable=True,
                        tracer_collisions=task["particles"])
     sim = EDMDSimulation(p, seed=task["seed"])

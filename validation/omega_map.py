@@ -64,7 +64,7 @@ TEMPERATURE_TOLERANCE = 0.02   # |T0/T (Maxwellian) / T0/T (measured) - 1| beyon
 # particle a tracer).  x must be small: hot tracers heat the gas.  At alpha = 0.7, m0/m = 5.623,
 # sigma0/sigma = 1/2 (N = 2000, 2 replicas) T0/T came out 5.49(7), 7.36(11), 8.12(25) at
 # x = 0.05, 0.01, 0.0025, against 7.980(25) by DSMC (test particles); c2/c1 moved by 0.003.
-EDMD_TRACERS = {"tracer_fraction": 0.0025}
+EDMD_TRACERS = {"tracer_model": "real", "tracer_fraction": 0.0025}
 EDMD_RUN = {"full": {"particles": 4000, "replicas": 10, "seed": 1},
             "quick": {"particles": 500, "replicas": 2, "seed": 1}}
 # (alpha = alpha0, m0/m, sigma0/sigma, counted collisions per tracer, densities n sigma^3):
@@ -112,9 +112,9 @@ def spot_config(spot, density, run: dict, store: str) -> str:
     alpha, m0, s0, per_tracer, _ = spot
     k = edmd_max_lag(alpha, m0, s0)
     per_tracer = max(int(per_tracer), 2 * (k + 1))
-    probe = EDMDParameters(alpha=alpha, alpha0=alpha, mass_ratio=m0, size_ratio=s0,
-                           particles=run["particles"], density=density, **EDMD_TRACERS)
-    total = per_tracer * probe.n_tracers * run["replicas"]
+    probe = EDMDParameters.from_fraction(alpha, alpha, m0, s0, particles=run["particles"],
+                                         density=density, **EDMD_TRACERS)
+    total = per_tracer * probe.tracers * run["replicas"]
     lines = ['method = "edmd"', f"alpha = {float(alpha)!r}", f"mass_ratio = {float(m0)!r}",
              f"size_ratio = {float(s0)!r}", f"density = {float(density)!r}",
              f"tracer_collisions = {total}", f"max_lag = {k}", f'store = "{store}"']
@@ -236,7 +236,7 @@ def spot_row(edmd: dict, dsmc: dict, estimate: str) -> dict:
 
     row = {"estimate": estimate, "alpha": edmd["alpha"], "alpha0": edmd["alpha0"],
            "mass_ratio": edmd["mass_ratio"], "size_ratio": edmd["size_ratio"],
-           "particles": edmd["parameters"]["particles"], "density": edmd["density"],
+           "particles": edmd["particles"], "density": edmd["density"],
            "tracers": edmd["tracers"],
            "box_over_critical_length": edmd["box_length"] / edmd["critical_length"],
            "collisions_per_tracer": edmd["collisions_per_tracer"],

@@ -145,7 +145,7 @@ def _haff(traj: Trajectory, t, t0_gas):
     Carnahan-Starling contact value at the packing fraction of the file's spheres."""
     import theory
 
-    from .simulation import carnahan_starling_chi
+    from .parameters import carnahan_starling_chi
 
     p = traj.parameters
     phi = math.pi / 6.0 * float(np.sum((2.0 * traj.radii) ** 3)) / float(np.prod(traj.box[0]))

@@ -115,8 +115,10 @@ def _check_provenance(parameters: dict, seed: int, units: dict) -> int:
     return int(seed)
 
 
+# attributes of the files themselves, never a parameter's typed copy ("tracers": the tracers a
+# collision log keeps; the parameter of that name, a count, stays in the JSON "parameters")
 _RESERVED = ("parameters", "seed", "units", "package_version", "created", "command", "format",
-             "status")
+             "status", "tracers")
 
 
 def _write_provenance(group: h5py.Group, parameters: dict, seed: int, units: dict) -> None:

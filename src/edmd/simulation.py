@@ -3,19 +3,24 @@
 Units: gas diameter sigma = 1, gas mass m = 1, the initial temperature T = 1
 (Maxwellian start), so MD time is in units of sigma sqrt(m/T_ref).  Velocities
 are rescaled to T ~ T_ref whenever the kinetic energy has fallen below
-``rescale_fraction`` of its reference value; the physical HCS time advances
-by Lambda * dt_md, Lambda the product of the rescaling factors (NOTES.md).
+``rescale_fraction`` of its reference value.  Hard spheres have no energy
+scale: multiplying every velocity by lambda makes the system run the same
+paths lambda times faster, so the rescaled run is the physical HCS on a clock
+slowed by the product Lambda of the factors so far, and the physical time
+advances by Lambda * dt_md (docs/edmd.md, "Model and conventions").
 
 System: a periodic cubic box of side L = (N_gas/n)^(1/3) (n = ``density`` is
-the gas number density) holding N_gas gas spheres and n_t tracers (the first
-n_t particle indices).  Gas-gas collisions have restitution alpha,
-tracer-gas collisions alpha0, tracer-tracer pairs do not interact (tracer
-limit, NOTES.md).  If the tracer equals a gas particle (m0 = m, sigma0 =
-sigma, alpha0 = alpha) all N particles are gas and every one is a tracer.
+the gas number density) holding N_gas gas spheres and, in the ``"real"`` tracer
+model, N_t tracer spheres (the first N_t particle indices).  Gas-gas
+collisions have restitution alpha, tracer-gas collisions alpha0; tracer-tracer
+pairs do not interact (the tracer limit: at vanishing tracer concentration a
+tracer meets only gas particles, paper Sec. 2).  If the tracer equals a gas
+particle (m0 = m, sigma0 = sigma, alpha0 = alpha) all N particles are gas and
+every one is a tracer.
 
-Collision rule (paper Eq. a1 for the tracer; both partners in general):
-v_i' = v_i - (m_j/(m_i+m_j)) (1+alpha_ij) (g.n) n,  g = v_i - v_j, n the unit
-vector from j to i at contact.
+Collision rule (paper Eq. (a1) for the tracer, the binary rule of inelastic
+hard spheres; both partners in general): v_i' = v_i - (m_j/(m_i+m_j))
+(1+alpha_ij) (g.n) n, g = v_i - v_j, n the unit vector from j to i at contact.
 """
 
 from __future__ import annotations
@@ -23,26 +28,29 @@ from __future__ import annotations
 import math
 import time as _time
 import warnings
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
-from analysis import CollisionEvents, ReplicaResult, TracerAccumulator, equilibration_collisions
+from analysis import CollisionEvents, ReplicaResult, TracerAccumulator
 
-from . import _kernels as K
+from ._cells import build_cells
+from ._diagnostics import (kinetic_energies, min_gap, occupancy_variance_ratio, positions_at,
+                           tracer_overlaps)
+from ._layout import (B_PARTNER, COLLAPSE, C_COLL_GG, C_COLL_TG, C_CROSS, C_ELASTIC_TC, C_EVENTS,
+                      C_RESCALES, C_STALE, C_STATUS, C_STATUS_I, C_STATUS_J, C_STATUS_TRACER,
+                      E_CELL, E_PARTNER, E_TYPE, G_E_GAS, G_E_REF, G_E_TEST, G_E_TR, G_INT_E_GAS,
+                      G_INT_E_TEST, G_INT_E_TR, G_INT_SQRT_E, G_LAMBDA, G_RESCALE_AT, G_T, G_TM0,
+                      G_TP0, G_VIRIAL, NONFINITE, NO_EVENT, N_C, N_G, N_IE, N_QS, OK, OVERLAP, P_R,
+                      P_T, P_V, P_X, QS_NB, Q_NONE, T_BEST, T_EV, X_PARTNER)
+from ._loop import run_events, run_events_arguments
+from ._placement import outside_spheres, random_sequential_insertion
+from ._predict import initialise_events, initialise_tracer_events
+from ._queue import cq_ring_slots, next_event_time
+from .parameters import SQRT_PI, EDMDParameters, _buffer_rows, _check_int
 
-__all__ = [
-    "EDMDParameters", "EDMDState", "EDMDSimulation", "simulate", "expected_collisions",
-    "compile_kernels",
-    "default_cell_size", "box_length", "carnahan_starling_chi", "ClusteringWarning",
-    "InelasticCollapseError", "OverlapError",
-]
-
-SQRT_PI = math.sqrt(math.pi)
-
-#: Target mean number of particles per cell of the default cell-size rule
-#: (measured optimum, see docs/edmd.md and benchmarks/bench_edmd.py).
-CELL_OCCUPANCY = 0.25
+__all__ = ["EDMDState", "EDMDSimulation", "simulate", "expected_collisions", "compile_kernels",
+           "ClusteringWarning", "InelasticCollapseError", "OverlapError", "UNITS"]
 
 #: Thresholds of the clustering diagnostic (recorded; a warning when exceeded).
 SHEAR_THRESHOLD = 4.0       # |u_k| sqrt(N m / T): 1 on average for a homogeneous gas
@@ -68,228 +76,12 @@ class OverlapError(RuntimeError):
     """Two spheres overlap: the event-driven integration has lost a collision."""
 
 
-def carnahan_starling_chi(packing_fraction):
-    """Pair correlation at contact chi = (1 - phi/2)/(1 - phi)^3 (Carnahan-Starling)."""
-    phi = np.asarray(packing_fraction, dtype=float)
-    return (1.0 - 0.5 * phi) / (1.0 - phi) ** 3
-
-
-def box_length(gas_particles: int, density: float) -> float:
-    """L = (N_gas / n)^(1/3)."""
-    return (gas_particles / density) ** (1.0 / 3.0)
-
-
-def default_cell_size(total_density: float, contact: float, length: float,
-                      occupancy: float = CELL_OCCUPANCY) -> float:
-    """Cell edge w: about ``occupancy`` particles per cell, never below the contact distance.
-
-    In a dilute gas cells of size sigma are nearly empty and a free path of
-    ~1/(sqrt2 pi n) crosses dozens of them, so the event count is dominated by
-    crossings; cells holding ~1/4 particle balance crossings against pair tests
-    at every density (cost model and measurement, docs/edmd.md).
-    w = L/M with M >= 3 an integer.
-    """
-    w = max(contact, (occupancy / total_density) ** (1.0 / 3.0))
-    m = max(3, int(length / w))
-    return length / m
-
-
-@dataclass(frozen=True)
-class EDMDParameters:
-    """Validated parameters of one EDMD run (a replica).
-
-    alpha, alpha0 : restitution gas-gas and tracer-gas, in (0, 1]
-    mass_ratio, size_ratio : m0/m and sigma0/sigma (> 0)
-    particles : total number of spheres N (gas + tracers)
-    density : gas number density n sigma^3
-    tracer_fraction : x; n_t = round(x N) >= 1 tracers (ignored when the tracer
-        equals a gas particle: then every particle is a tracer)
-    tracer_collisions : requested tracer-gas collisions per replica; each tracer
-        records exactly Q = tracer_collisions // n_tracers of them
-        (:attr:`collisions_per_tracer`), Q n_t in all (:attr:`counted_collisions`),
-        after dropping its first E (:attr:`tracer_discard`)
-    transient : collisions per particle run (and discarded) before counting
-    sample_interval : collisions per particle between diagnostic samples
-    cell_size : cell edge in sigma (None: :func:`default_cell_size`, ~1/4 particle per cell)
-    rescale_fraction : rescale velocities when the kinetic energy falls below
-        this fraction of the reference (0 < f < 1)
-    tc : TC-model duration t_c in units of the mean free time at T_ref (0: off)
-    allow_unstable : run even if L exceeds the shear-instability size L_c
-    max_lag, msd_max_collisions : analysis options (TracerAccumulator)
-    collapse_collisions : a particle with more consecutive collisions than
-        this, each less than ``collapse_time`` (mean free times at T_ref) after
-        the previous one, signals inelastic collapse
-    overlap_check_interval : samples between full overlap checks
-    """
-
-    alpha: float
-    alpha0: float
-    mass_ratio: float = 1.0
-    size_ratio: float = 1.0
-    particles: int = 4000
-    density: float = 0.01
-    tracer_fraction: float = 0.01
-    tracer_collisions: int = 100_000
-    transient: float = 10.0
-    sample_interval: float = 1.0
-    cell_size: float | None = None
-    rescale_fraction: float = 0.5
-    tc: float = 0.0
-    allow_unstable: bool = False
-    max_lag: int = 16
-    msd_max_collisions: int = 64
-    collapse_collisions: int = 1000
-    collapse_time: float = 1e-6
-    overlap_check_interval: int = 10
-
-    def __post_init__(self):
-        import theory
-
-        theory.check_point(self.alpha, self.alpha0, self.mass_ratio, self.size_ratio)
-        _check_int("particles", self.particles, 2)
-        if not (isinstance(self.density, (int, float)) and 0 < self.density):
-            raise ValueError(f"density must be > 0 (gas number density n sigma^3), got {self.density!r}")
-        phi = self.packing_fraction
-        if phi > 0.3:
-            gas, tracers = self._sphere_volumes()
-            share = tracers / (gas + tracers)
-            fix = ("a lower --density" if share < 0.5 else
-                   f"a smaller --tracer-fraction or --size-ratio (the tracers fill {100 * share:.0f} % "
-                   "of that volume), or a lower --density")
-            raise ValueError(f"density={self.density} gives a packing fraction {phi:.3f} > 0.3: random "
-                             f"sequential insertion cannot start such a dense gas; use {fix}")
-        if not (0 < self.tracer_fraction <= 1):
-            raise ValueError(f"tracer_fraction must be in (0, 1], got {self.tracer_fraction!r}")
-        if not self.equal_tracer and self.n_tracers >= self.particles:
-            raise ValueError(f"tracer_fraction={self.tracer_fraction} leaves no gas particles; "
-                             "use a small fraction (tracer limit)")
-        _check_int("tracer_collisions", self.tracer_collisions, 1)
-        for name in ("transient", "tc"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and v >= 0 and math.isfinite(v)):
-                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
-        if not (self.sample_interval > 0):
-            raise ValueError(f"sample_interval must be > 0 collisions per particle, got {self.sample_interval!r}")
-        if not (0 < self.rescale_fraction < 1):
-            raise ValueError(f"rescale_fraction must be in (0, 1), got {self.rescale_fraction!r}")
-        _check_int("max_lag", self.max_lag, 1)
-        _check_int("msd_max_collisions", self.msd_max_collisions, 1)
-        _check_int("collapse_collisions", self.collapse_collisions, 2)
-        _check_int("overlap_check_interval", self.overlap_check_interval, 1)
-        if not self.collapse_time > 0:
-            raise ValueError(f"collapse_time must be > 0, got {self.collapse_time!r}")
-        if self.cell_size is not None and not self.cell_size >= self.contact_distance:
-            raise ValueError(f"cell_size={self.cell_size} must be >= the largest contact distance "
-                             f"{self.contact_distance} (sigma units)")
-        if self.cell_size is not None and self.box_length / self.cell_size < 3:
-            raise ValueError(f"cell_size={self.cell_size} leaves fewer than 3 cells across the box "
-                             f"(L = {self.box_length:.3f}); use more particles or smaller cells")
-        if self.box_length < 3 * self.contact_distance:
-            raise ValueError(f"the box (L = {self.box_length:.3f} sigma) must hold at least 3 cells "
-                             f"of the contact distance {self.contact_distance}: use more --particles")
-        lc = self.critical_length
-        if self.box_length > lc and not self.allow_unstable:
-            nmax = self.gas_particles * (lc / self.box_length) ** 3
-            raise ValueError(
-                f"box length L = {self.box_length:.1f} sigma exceeds the critical size "
-                f"L_c = {lc:.1f} sigma of the shear instability at alpha={self.alpha} "
-                f"(L_c/l = {lc / self.mean_free_path:.2f}); the HCS would develop vortices and "
-                f"clusters. Use fewer particles (N_gas < {int(nmax)} at this density), a lower "
-                f"density, or --allow-unstable")
-
-    # ------------------------------------------------------------ derived
-    @property
-    def equal_tracer(self) -> bool:
-        """The tracer is a gas particle: every particle serves as a tracer."""
-        return self.mass_ratio == 1 and self.size_ratio == 1 and self.alpha0 == self.alpha
-
-    @property
-    def n_tracers(self) -> int:
-        if self.equal_tracer:
-            return int(self.particles)
-        return max(1, int(round(self.tracer_fraction * self.particles)))
-
-    @property
-    def collisions_per_tracer(self) -> int:
-        """Q: counted collisions of every tracer (sequences selected by count, unbiased)."""
-        return int(self.tracer_collisions) // self.n_tracers
-
-    @property
-    def counted_collisions(self) -> int:
-        """Q n_t, the counted tracer collisions of a replica."""
-        return self.collisions_per_tracer * self.n_tracers
-
-    @property
-    def tracer_discard(self) -> int:
-        """E: collisions of every tracer dropped before its Q counted ones, 10 max(1, m0/m).
-
-        Counting starts at a common time, with every tracer in mid-flight: its first
-        pre-collision velocity is sampled at a random time, not at a collision, and the
-        velocity's memory carries that bias over the next few collisions (longer for a
-        heavy tracer).  Dropping E collisions makes every counted sequence start after a
-        collision, equilibrated by count as in DSMC (its tracer transient, the same rule:
-        :func:`analysis.equilibration_collisions`).
-        """
-        return int(math.ceil(equilibration_collisions(self.mass_ratio)))
-
-    @property
-    def emitted_rows(self) -> int:
-        """(E + Q) n_t: the tracer-event rows of a replica, E per tracer dropped, Q counted."""
-        return (self.tracer_discard + self.collisions_per_tracer) * self.n_tracers
-
-    @property
-    def gas_particles(self) -> int:
-        return int(self.particles) if self.equal_tracer else int(self.particles) - self.n_tracers
-
-    @property
-    def box_length(self) -> float:
-        return box_length(self.gas_particles, self.density)
-
-    @property
-    def contact_distance(self) -> float:
-        """Largest contact distance of interacting pairs (tracer-tracer pairs do not interact)."""
-        return max(1.0, 0.5 * (1.0 + self.size_ratio))
-
-    @property
-    def packing_fraction(self) -> float:
-        gas, tracers = self._sphere_volumes()
-        return math.pi / 6.0 * (gas + tracers) / self.box_length ** 3 if self.box_length > 0 else 0.0
-
-    def _sphere_volumes(self):
-        """(gas, distinct tracers): the sum of sigma^3 over each kind of sphere."""
-        n_t = 0 if self.equal_tracer else self.n_tracers
-        return float(self.particles - n_t), n_t * self.size_ratio ** 3
-
-    @property
-    def mean_free_path(self) -> float:
-        """Maxwell mean free path of the gas, l = 1/(sqrt2 pi n sigma^2) (Eq. eleM, chi = 1)."""
-        return 1.0 / (math.sqrt(2.0) * math.pi * self.density)
-
-    @property
-    def critical_length(self) -> float:
-        """L_c of the shear instability in sigma (theory.critical_length times l)."""
-        import theory
-
-        return float(theory.critical_length(self.alpha)) * self.mean_free_path
-
-    @property
-    def mean_free_time(self) -> float:
-        """Maxwellian mean free time of the gas at T_ref: 1/(4 sqrt(pi) n sigma^2 sqrt(T/m))."""
-        return 1.0 / (4.0 * SQRT_PI * self.density)
-
-    def resolved_cell_size(self) -> float:
-        L = self.box_length
-        if self.cell_size is not None:
-            return L / int(L / self.cell_size)
-        return default_cell_size(self.particles / L ** 3, self.contact_distance, L)
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-def _check_int(name, value, lo):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
-        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
+def _finite_rows(name, values, n):
+    """A copy of ``values`` as a finite (n, 3) float array (ValueError naming ``name``)."""
+    arr = np.array(values, dtype=np.float64, copy=True)
+    if arr.shape != (n, 3) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be a finite ({n}, 3) array, got shape {arr.shape}")
+    return arr
 
 
 def _aligned(shape, dtype):
@@ -304,25 +96,34 @@ def _aligned(shape, dtype):
 class EDMDState:
     """All arrays of a running simulation (what the Numba kernels act on).
 
-    Per particle, in the rows the event loop reads (``_kernels``): ``P`` (N, 8)
-    float64, one cache line: position at the particle's own time (in [0, L)),
-    that time ``tloc``, velocity, radius (views: :attr:`pos`, :attr:`tloc`,
-    :attr:`vel`; the radius column is a copy of ``rad``); ``IE`` (N, 16) int32, one
-    cache line, read by the particle's own events: pending event (type, partner or
-    face, partner count), the stored best collision and the cell (cx, cy, cz,
+    Gas spheres (and real tracers), N rows each, in the rows the event loop reads
+    (``_layout``): ``P`` (N, 8) float64, one cache line: position at the particle's own
+    time (in [0, L)), that time ``tloc``, velocity, radius (views: :attr:`pos`,
+    :attr:`tloc`, :attr:`vel`; the radius column is a copy of ``rad``); ``IE`` (N, 16)
+    int32, one cache line, read by the particle's own events: pending event (type,
+    partner or face, partner count), the stored best collision and the cell (cx, cy, cz,
     linear index; view :attr:`cell`); ``TE``: event and stored-best times, a float64
-    (N, 8) view of the IE rows (columns ``T_EV``, ``T_BEST`` = IE's first 16 bytes).  Compact per-particle arrays for what other particles' events read:
-    ``count`` (collisions, invalidates events predicted with a partner), the doubly
-    linked cell lists ``head`` (M^3) / ``nxt`` / ``prv``, and the queue links ``QI``
-    (N, 4: place, next, previous, heap position).  Calendar
-    queue: bucket heap ``sh_id``/``sh_key``, ring and overflow list heads
-    ``bhead``, scalars ``qs``.  Also ``img`` (N,3) int64 box crossings (unwrapped =
-    pos + L img); ``mass``, ``rad`` (radius = sigma_i/2); ``kind`` int8 (0 gas,
-    1 distinct tracer); ``tracer_id`` (analysis index or -1); ``t_last`` (time
-    of the last collision, TC model and collapse watch) and ``fast`` (run length
-    of fast collisions); ``tracer_rows`` (n_tracers,) event rows each tracer has
-    emitted since :meth:`EDMDSimulation.start_counting`.  ``g`` and
-    ``counters`` hold the scalars (``_kernels.G_*``, ``_kernels.C_*``).
+    (N, 8) view of the IE rows (columns ``T_EV``, ``T_BEST`` = IE's first 16 bytes).
+    Compact per-particle arrays for what other particles' events read: ``count``
+    (collisions, invalidates events predicted with a partner), the doubly linked cell
+    lists ``head`` (M^3) / ``nxt`` / ``prv``, and the queue links ``QI`` (N, 4: place,
+    next, previous, heap position).  Calendar queue: bucket heap ``sh_id``/``sh_key``,
+    ring and overflow list heads ``bhead``, scalars ``qs``.  Also ``img`` (N, 3) int64
+    box crossings (unwrapped = pos + L img); ``mass``, ``rad`` (radius = sigma_i/2);
+    ``kind`` int8 (0 gas, 1 distinct real tracer); ``tracer_id`` (analysis index or -1);
+    ``t_last`` (time of the last collision, TC model and collapse watch) and ``fast``
+    (run length of fast collisions).
+
+    Test-particle tracers (N_t rows; no rows in the ``"real"`` model): the same layout in
+    their own arrays, ``TP`` / ``timg`` / ``TIE`` / ``TTE`` (``TIE`` also holds the gas
+    sphere of the last collision, ``_layout.X_PARTNER``), cell lists ``thead`` /
+    ``tnxt`` / ``tprv`` over the gas's grid, their own calendar queue ``TQI``, ``tsh_id``,
+    ``tsh_key``, ``tbhead``, ``tqs`` with its bucket scale in ``tqg``, ``tt_last``,
+    ``tfast``, and their mass ``mass0`` (m0/m) and radius ``rad0``.
+
+    ``tracer_rows`` (N_t,) event rows each tracer has emitted since
+    :meth:`EDMDSimulation.start_counting`.  ``g`` and ``counters`` hold the scalars
+    (``_layout.G_*``, ``_layout.C_*``).
     """
 
     L: float
@@ -347,45 +148,120 @@ class EDMDState:
     qs: np.ndarray
     t_last: np.ndarray
     fast: np.ndarray
+    TP: np.ndarray
+    timg: np.ndarray
+    TIE: np.ndarray
+    TTE: np.ndarray
+    thead: np.ndarray
+    tnxt: np.ndarray
+    tprv: np.ndarray
+    TQI: np.ndarray
+    tsh_id: np.ndarray
+    tsh_key: np.ndarray
+    tbhead: np.ndarray
+    tqs: np.ndarray
+    tqg: np.ndarray
+    tt_last: np.ndarray
+    tfast: np.ndarray
+    mass0: float
+    rad0: float
     tracer_rows: np.ndarray
     g: np.ndarray
     counters: np.ndarray
 
     @property
     def n(self) -> int:
+        """Spheres in the box."""
         return self.P.shape[0]
+
+    @property
+    def n_test(self) -> int:
+        """Test-particle tracers."""
+        return self.TP.shape[0]
 
     @property
     def pos(self) -> np.ndarray:
         """(N, 3) view: positions at the particles' own times ``tloc``."""
-        return self.P[:, K.P_X:K.P_X + 3]
+        return self.P[:, P_X:P_X + 3]
 
     @property
     def tloc(self) -> np.ndarray:
-        return self.P[:, K.P_T]
+        return self.P[:, P_T]
 
     @property
     def vel(self) -> np.ndarray:
         """(N, 3) view of the velocities."""
-        return self.P[:, K.P_V:K.P_V + 3]
+        return self.P[:, P_V:P_V + 3]
 
     @property
     def cell(self) -> np.ndarray:
         """(N, 4) view: cell coordinates and linear index."""
-        return self.IE[:, K.E_CELL:K.E_CELL + 4]
+        return self.IE[:, E_CELL:E_CELL + 4]
 
     @property
     def ev_time(self) -> np.ndarray:
-        return self.TE[:, K.T_EV]
+        return self.TE[:, T_EV]
 
     @property
     def ev_type(self) -> np.ndarray:
-        return self.IE[:, K.E_TYPE]
+        return self.IE[:, E_TYPE]
+
+    @property
+    def tracer_vel(self) -> np.ndarray:
+        """(N_t, 3) view of the test particles' velocities."""
+        return self.TP[:, P_V:P_V + 3]
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the state's arrays (a view of memory already counted, ``TE`` in ``IE``,
+        counted once)."""
+        seen, total = [], 0
+        for value in vars(self).values():
+            if not isinstance(value, np.ndarray):
+                continue
+            if any(np.shares_memory(value, other) for other in seen):
+                continue
+            seen.append(value)
+            total += value.nbytes
+        return int(total)
 
     def next_event_time(self) -> float:
         """Time of the earliest pending event (inf: nothing can happen any more)."""
-        return float(K.next_event_time(self.TE, self.QI, self.sh_id, self.sh_key, self.bhead,
-                                       self.qs, self.g))
+        t = float(next_event_time(self.TE, self.QI, self.sh_id, self.sh_key, self.bhead,
+                                  self.qs, self.g))
+        if self.n_test:
+            t = min(t, float(next_event_time(self.TTE, self.TQI, self.tsh_id, self.tsh_key,
+                                             self.tbhead, self.tqs, self.tqg)))
+        return t
+
+
+def _rows(n, columns, dtype):
+    """Per-particle rows of one cache line each (empty for n = 0)."""
+    return _aligned((n, columns), dtype)
+
+
+def _event_rows(n):
+    """(IE, TE): the integer event rows and the float64 view of their first 16 bytes."""
+    IE = _rows(n, N_IE, np.int32)
+    IE[:, E_TYPE] = NO_EVENT
+    IE[:, E_PARTNER] = -1
+    IE[:, B_PARTNER] = -1
+    IE[:, X_PARTNER] = -1
+    # the event and stored-best times share IE's rows (its first 16 bytes): one line
+    TE = IE.view(np.float64)
+    TE[:, T_EV] = np.inf
+    TE[:, T_BEST] = np.inf
+    return IE, TE
+
+
+def _queue_arrays(n):
+    """(QI, sh_id, sh_key, bhead, qs) of an empty calendar queue of n particles."""
+    ix = np.int32
+    nb_ring = cq_ring_slots(n)
+    qs = np.zeros(N_QS, np.int64)
+    qs[QS_NB] = nb_ring
+    return (np.full((n, 4), Q_NONE, ix), np.zeros(n, ix), np.full(n, np.inf),
+            np.full(nb_ring + 1, -1, ix), qs)
 
 
 class EDMDSimulation:
@@ -396,13 +272,19 @@ class EDMDSimulation:
     params : EDMDParameters
     seed : int
         Fixes the initial configuration (numpy PCG64); the dynamics is
-        deterministic after the start, so a seed fixes the run bit for bit.
+        deterministic after the start, so a seed fixes the run bit for bit.  The
+        spheres of the box draw from ``PCG64(seed)``, test particles from their own
+        stream (``SeedSequence(seed).spawn(1)[0]``), so the gas starts (and runs) the
+        same with or without them.
     positions, velocities : (N, 3) arrays, optional
-        Start from this state instead of the random one (positions are
-        wrapped into the box; they must not overlap).
+        Start the spheres of the box from this state instead of the random one
+        (positions are wrapped into the box; they must not overlap).
+    tracer_positions, tracer_velocities : (N_t, 3) arrays, optional
+        The same for test particles (outside every gas sphere).
     """
 
-    def __init__(self, params: EDMDParameters, seed: int = 0, *, positions=None, velocities=None):
+    def __init__(self, params: EDMDParameters, seed: int = 0, *, positions=None, velocities=None,
+                 tracer_positions=None, tracer_velocities=None):
         if not isinstance(params, EDMDParameters):
             raise ValueError(f"params must be EDMDParameters, got {type(params).__name__}")
         _check_int("seed", seed, 0)
@@ -410,7 +292,8 @@ class EDMDSimulation:
         self.seed = int(seed)
         p = params
         n = int(p.particles)
-        nt = p.n_tracers
+        nt = p.tracers
+        n_test = p.test_particles
         L = p.box_length
         w = p.resolved_cell_size()
         m = int(round(L / w))
@@ -418,92 +301,133 @@ class EDMDSimulation:
         mass = np.ones(n)
         rad = np.full(n, 0.5)
         tracer_id = np.full(n, -1, np.int64)
-        tracer_id[:nt] = np.arange(nt)
-        if not p.equal_tracer:
+        if p.all_gas_tracers:
+            tracer_id[:] = np.arange(n)
+        elif p.box_tracers:
+            tracer_id[:nt] = np.arange(nt)
             kind[:nt] = 1
             mass[:nt] = p.mass_ratio
             rad[:nt] = 0.5 * p.size_ratio
         rng = np.random.Generator(np.random.PCG64(self.seed))
-        if positions is None:
-            # insert the largest spheres first: RSA then fails only near jamming
-            order = np.argsort(-rad, kind="stable")
-            tries = 200
-            pos = None
-            for _ in range(20):
-                u = rng.random((tries * n, 3))
-                placed, used = K.random_sequential_insertion(L, rad[order], tries, u)
-                if used >= 0:
-                    pos = np.empty_like(placed)
-                    pos[order] = placed
-                    break
-            if pos is None:
-                raise ValueError(f"could not place {n} spheres without overlap at packing fraction "
-                                 f"{p.packing_fraction:.3f}; lower --density")
-        else:
-            pos = np.array(positions, dtype=np.float64, copy=True)
-            if pos.shape != (n, 3) or not np.all(np.isfinite(pos)):
-                raise ValueError(f"positions must be a finite ({n}, 3) array, got shape {pos.shape}")
-            pos = np.mod(pos, L)
-            pos[pos >= L] = 0.0
+        pos = self._box_positions(positions, rng, rad, L)
         if velocities is None:
             vel = rng.standard_normal((n, 3)) / np.sqrt(mass)[:, None]
             vel -= (mass[:, None] * vel).sum(axis=0) / mass.sum()
         else:
-            vel = np.array(velocities, dtype=np.float64, copy=True)
-            if vel.shape != (n, 3) or not np.all(np.isfinite(vel)):
-                raise ValueError(f"velocities must be a finite ({n}, 3) array, got shape {vel.shape}")
+            vel = _finite_rows("velocities", velocities, n)
         ncell = m ** 3
         # One 64-byte row of floats (P) and one of 32-bit integers (IE) per particle: an
         # event touches few cache lines (the loop is bound by memory at N = 32000; docs/edmd.md)
         ix = np.int32
-        P = _aligned((n, 8), np.float64)
-        P[:, K.P_X:K.P_X + 3] = pos
-        P[:, K.P_V:K.P_V + 3] = vel
-        P[:, K.P_R] = rad
-        IE = _aligned((n, K.N_IE), ix)
-        IE[:, K.E_TYPE] = K.NO_EVENT
-        IE[:, K.E_PARTNER] = -1
-        IE[:, K.B_PARTNER] = -1
-        # the event and stored-best times share IE's rows (its first 16 bytes): one line
-        TE = IE.view(np.float64)
-        TE[:, K.T_EV] = np.inf
-        TE[:, K.T_BEST] = np.inf
-        nb_ring = K.cq_ring_slots(n)
-        qs = np.zeros(K.N_QS, np.int64)
-        qs[K.QS_NB] = nb_ring
+        P = _rows(n, 8, np.float64)
+        P[:, P_X:P_X + 3] = pos
+        P[:, P_V:P_V + 3] = vel
+        P[:, P_R] = rad
+        IE, TE = _event_rows(n)
+        QI, sh_id, sh_key, bhead, qs = _queue_arrays(n)
+        rad0 = 0.5 * p.size_ratio
+        TP = _rows(n_test, 8, np.float64)
+        TIE, TTE = _event_rows(n_test)
+        TQI, tsh_id, tsh_key, tbhead, tqs = _queue_arrays(n_test)
         st = EDMDState(
             L=L, m=m, w=L / m, P=P, img=np.zeros((n, 3), np.int64), mass=mass, rad=rad,
             kind=kind, tracer_id=tracer_id, IE=IE, TE=TE,
             count=np.zeros(n, ix), head=np.full(ncell, -1, ix), nxt=np.full(n, -1, ix),
-            prv=np.full(n, -1, ix), QI=np.full((n, 4), K.Q_NONE, ix),
-            sh_id=np.zeros(n, ix), sh_key=np.full(n, np.inf),
-            bhead=np.full(nb_ring + 1, -1, ix), qs=qs,
+            prv=np.full(n, -1, ix), QI=QI, sh_id=sh_id, sh_key=sh_key, bhead=bhead, qs=qs,
             t_last=np.full(n, -np.inf), fast=np.zeros(n, np.int64),
-            tracer_rows=np.zeros(nt, np.int64), g=np.zeros(K.N_G), counters=np.zeros(K.N_C, np.int64))
-        K.build_cells(st.P, st.w, st.m, st.IE, st.head, st.nxt, st.prv)
+            TP=TP, timg=np.zeros((n_test, 3), np.int64), TIE=TIE, TTE=TTE,
+            thead=np.full(ncell if n_test else 1, -1, ix), tnxt=np.full(n_test, -1, ix),
+            tprv=np.full(n_test, -1, ix), TQI=TQI, tsh_id=tsh_id, tsh_key=tsh_key,
+            tbhead=tbhead, tqs=tqs, tqg=np.zeros(N_G), tt_last=np.full(n_test, -np.inf),
+            tfast=np.zeros(n_test, np.int64), mass0=float(p.mass_ratio), rad0=rad0,
+            tracer_rows=np.zeros(nt, np.int64), g=np.zeros(N_G),
+            counters=np.zeros(N_C, np.int64))
+        build_cells(st.P, st.w, st.m, st.IE, st.head, st.nxt, st.prv)
         self.state = st
         gap, i, j = self.min_gap()
         if gap < -1e-12:
             raise OverlapError(f"initial configuration overlaps: particles {i} and {j} at "
                                f"{(1 + gap):.6f} of their contact distance")
-        eg, et = K.kinetic_energies(vel, mass, kind)
+        if n_test:
+            trng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(self.seed)
+                                                       .spawn(1)[0]))
+            TP[:, P_X:P_X + 3] = self._test_positions(tracer_positions, trng, pos, rad, rad0, L)
+            if tracer_velocities is None:
+                TP[:, P_V:P_V + 3] = trng.standard_normal((n_test, 3)) / math.sqrt(p.mass_ratio)
+            else:
+                TP[:, P_V:P_V + 3] = _finite_rows("tracer_velocities", tracer_velocities, n_test)
+            TP[:, P_R] = rad0
+            build_cells(TP, st.w, st.m, TIE, st.thead, st.tnxt, st.tprv)
+        eg, et = kinetic_energies(vel, mass, kind)
         g = st.g
-        g[K.G_E_GAS] = eg
-        g[K.G_E_TR] = et
-        g[K.G_E_REF] = eg + et
-        g[K.G_LAMBDA] = 1.0
-        g[K.G_RESCALE_AT] = p.rescale_fraction if (p.alpha < 1 or p.alpha0 < 1) else 0.0
-        K.initialise_events(st.P, st.kind, st.count, st.IE, st.TE, st.head, st.nxt, st.m, st.L,
-                            st.w, 0.0, st.QI, st.sh_id, st.sh_key, st.bhead, st.qs, st.g,
-                            st.counters)
+        g[G_E_GAS] = eg
+        g[G_E_TR] = et
+        g[G_E_REF] = eg + et
+        g[G_E_TEST] = 0.5 * p.mass_ratio * float(np.sum(TP[:, P_V:P_V + 3] ** 2))
+        g[G_LAMBDA] = 1.0
+        g[G_RESCALE_AT] = p.rescale_fraction if (p.alpha < 1 or p.alpha0 < 1) else 0.0
+        initialise_events(st.P, st.kind, st.count, st.IE, st.TE, st.head, st.nxt, st.m, st.L,
+                          st.w, 0.0, st.QI, st.sh_id, st.sh_key, st.bhead, st.qs, st.g,
+                          st.counters)
+        if n_test:
+            initialise_tracer_events(st.TP, st.TIE, st.TTE, st.P, st.count, st.head, st.nxt,
+                                     st.m, st.L, st.w, 0.0, st.TQI, st.tsh_id, st.tsh_key,
+                                     st.tbhead, st.tqs, st.tqg, st.counters)
         tau = p.mean_free_time
         self._tc = p.tc * tau
         self._collapse_dt = p.collapse_time * tau
-        cap = int(min(max(4 * p.n_tracers, 4096), 1 << 20))
+        cap = _buffer_rows(nt)
         self._buffer = CollisionEvents.empty(cap)
         self._tphys = np.zeros(cap)
         #: rows a tracer may emit (None: no limit); see :meth:`start_counting`
         self.tracer_quota = None
+
+    def _box_positions(self, positions, rng, rad, L):
+        """Random overlap-free positions of the spheres of the box, or the given ones."""
+        p = self.params
+        n = rad.shape[0]
+        if positions is not None:
+            pos = _finite_rows("positions", positions, n)
+            pos = np.mod(pos, L)
+            pos[pos >= L] = 0.0
+            return pos
+        # insert the largest spheres first: RSA then fails only near jamming
+        order = np.argsort(-rad, kind="stable")
+        tries = 200
+        for _ in range(20):
+            u = rng.random((tries * n, 3))
+            placed, used = random_sequential_insertion(L, rad[order], tries, u)
+            if used >= 0:
+                pos = np.empty_like(placed)
+                pos[order] = placed
+                return pos
+        raise ValueError(f"could not place {n} spheres without overlap at packing fraction "
+                         f"{p.packing_fraction:.3f}; lower --density")
+
+    def _test_positions(self, positions, rng, gas_pos, gas_rad, rad0, L):
+        """Uniform random positions of the test particles outside every gas sphere (drawn
+        again where one falls inside), or the given ones (checked)."""
+        n_test = self.params.test_particles
+        if positions is not None:
+            pos = np.mod(_finite_rows("tracer_positions", positions, n_test), L)
+            pos[pos >= L] = 0.0
+            inside = ~outside_spheres(L, gas_pos, gas_rad, rad0, pos / L)
+            if np.any(inside):
+                raise ValueError(f"tracer_positions: test particle {int(np.argmax(inside))} "
+                                 "starts inside a gas sphere")
+            return pos
+        pos = np.empty((n_test, 3))
+        todo = np.arange(n_test)
+        for _ in range(1000):
+            u = rng.random((todo.size, 3))
+            ok = outside_spheres(L, gas_pos, gas_rad, rad0, u)
+            pos[todo[ok]] = u[ok] * L
+            todo = todo[~ok]
+            if todo.size == 0:
+                return pos
+        raise ValueError(f"could not place {n_test} test particles outside the gas spheres "
+                         f"(the gas at packing fraction {self.params.packing_fraction:.3f} "
+                         "leaves them no room): lower --size-ratio or --density")
 
     def start_counting(self, quota=None):
         """From now on each tracer emits rows for its next ``quota`` collisions only.
@@ -528,73 +452,128 @@ class EDMDSimulation:
     @property
     def time(self) -> float:
         """MD time."""
-        return float(self.state.g[K.G_T])
+        return float(self.state.g[G_T])
 
     @property
     def physical_time(self) -> float:
         g = self.state.g
-        return float(g[K.G_TP0] + g[K.G_LAMBDA] * (g[K.G_T] - g[K.G_TM0]))
+        return float(g[G_TP0] + g[G_LAMBDA] * (g[G_T] - g[G_TM0]))
 
     @property
     def collisions(self) -> int:
+        """Collisions of any kind (gas-gas and tracer-gas)."""
         c = self.state.counters
-        return int(c[K.C_COLL_GG] + c[K.C_COLL_TG])
+        return int(c[C_COLL_GG] + c[C_COLL_TG])
+
+    @property
+    def gas_collisions(self) -> int:
+        """Gas-gas collisions."""
+        return int(self.state.counters[C_COLL_GG])
+
+    @property
+    def box_collisions(self) -> int:
+        """The collisions of the box's clock: all of them with real tracers (they are spheres
+        of the box), the gas-gas ones with test particles (the gas's own clock)."""
+        return self.gas_collisions if self.params.tracer_model == "test" else self.collisions
 
     @property
     def events(self) -> int:
-        return int(self.state.counters[K.C_EVENTS])
+        return int(self.state.counters[C_EVENTS])
 
     def positions(self):
-        """(wrapped positions, image flags) of all particles at the current MD time."""
+        """(wrapped positions, image flags) of the spheres of the box at the current MD time."""
         st = self.state
         pos = np.empty((st.n, 3))
         img = np.empty_like(st.img)
-        K.positions_at(self.time, st.pos, st.vel, st.tloc, st.img, st.L, pos, img)
+        positions_at(self.time, st.pos, st.vel, st.tloc, st.img, st.L, pos, img)
         return pos, img
 
     def unwrapped_positions(self) -> np.ndarray:
         pos, img = self.positions()
         return pos + self.state.L * img
 
-    def min_gap(self):
-        """(min |r_ij|/sigma_ij - 1, i, j) over interacting pairs at the current time."""
+    def tracer_positions(self):
+        """(wrapped positions, image flags) of the test particles at the current MD time."""
         st = self.state
-        return K.min_gap(float(st.g[K.G_T]), st.pos, st.vel, st.tloc, st.rad, st.kind, st.cell,
-                         st.head, st.nxt, st.m, st.L)
+        pos = np.empty((st.n_test, 3))
+        img = np.empty_like(st.timg)
+        positions_at(self.time, st.TP[:, P_X:P_X + 3], st.TP[:, P_V:P_V + 3], st.TP[:, P_T],
+                     st.timg, st.L, pos, img)
+        return pos, img
+
+    def unwrapped_tracer_positions(self) -> np.ndarray:
+        pos, img = self.tracer_positions()
+        return pos + self.state.L * img
+
+    def min_gap(self):
+        """(min |r_ij|/sigma_ij - 1, i, j) over interacting pairs of the box at the current time."""
+        st = self.state
+        return min_gap(float(st.g[G_T]), st.pos, st.vel, st.tloc, st.rad, st.kind, st.cell,
+                       st.head, st.nxt, st.m, st.L)
+
+    def tracer_overlaps(self, tolerance: float = 1e-9):
+        """Test particles inside gas spheres: (overlapping pairs, pairs no collision explains,
+        the worst such gap |r|/s - 1, its test particle, its gas sphere); see
+        ``_diagnostics.tracer_overlaps``.  No rows: (0, 0, 0.0, -1, -1)."""
+        st = self.state
+        if not st.n_test:
+            return 0, 0, 0.0, -1, -1
+        tp = st.TP
+        return tracer_overlaps(float(st.g[G_T]), tp[:, P_X:P_X + 3], tp[:, P_V:P_V + 3],
+                               tp[:, P_T], tp[:, P_R], st.TIE[:, E_CELL:E_CELL + 3], st.tt_last,
+                               st.pos, st.vel, st.tloc, st.rad, st.t_last, st.head, st.nxt,
+                               st.m, st.L, tolerance)
 
     def check_overlaps(self, tolerance: float = 1e-9):
+        """Raise OverlapError if two spheres of the box overlap, or a test particle is inside
+        a gas sphere it did not enter at a collision; returns the smallest gap of the box."""
         gap, i, j = self.min_gap()
         if gap < -tolerance:
             raise OverlapError(
                 f"particles {i} and {j} overlap at t = {self.time:.6g} (distance "
                 f"{1 + gap:.9f} of contact): a collision was missed. This is a bug or a "
                 "collapse artefact; rerun with --tc or report it")
+        _, unexplained, worst, k, j = self.tracer_overlaps(tolerance)
+        if unexplained:
+            raise OverlapError(
+                f"test particle {k} is inside gas sphere {j} at t = {self.time:.6g} (distance "
+                f"{1 + worst:.9f} of contact) without a collision that let it in "
+                f"({unexplained} such pairs): a collision was missed. This is a bug; report it")
         return gap
 
     def kinetic_energy(self) -> float:
-        eg, et = K.kinetic_energies(self.state.vel, self.state.mass, self.state.kind)
+        """Kinetic energy of the spheres of the box (test particles not included)."""
+        eg, et = kinetic_energies(self.state.vel, self.state.mass, self.state.kind)
         return eg + et
 
-    # -------------------------------------------------------------- running
-    def advance(self, *, collisions=None, md_time=None, physical_time=None, rows=None,
-                on_events=None):
-        """Run until a total collision count, an MD time, a physical time or a number of rows.
+    def tracer_kinetic_energy(self) -> float:
+        """Kinetic energy of the test particles."""
+        v = self.state.tracer_vel
+        return 0.5 * self.state.mass0 * float(np.sum(v * v))
 
-        Stops at the first of: ``collisions`` collisions in total, MD time
-        ``md_time``, physical time ``physical_time``, ``rows`` tracer-event rows
-        delivered by this call (one more at most in the equal-tracer case, where
-        a collision gives two rows).  ``on_events(chunk, physical_time)``
-        receives every filled buffer of tracer events (a :class:`CollisionEvents`
-        view and the (n,) physical times of its rows; copy them to keep them).
-        Returns the number of rows delivered.
+    # -------------------------------------------------------------- running
+    def advance(self, *, collisions=None, gas_collisions=None, md_time=None,
+                physical_time=None, rows=None, on_events=None):
+        """Run until a collision count, an MD time, a physical time or a number of rows.
+
+        Stops at the first of: ``collisions`` collisions of any kind in total,
+        ``gas_collisions`` gas-gas collisions in total, MD time ``md_time``, physical
+        time ``physical_time``, ``rows`` tracer-event rows delivered by this call (one
+        more at most in the equal-tracer case, where a collision gives two rows).
+        ``on_events(chunk, physical_time)`` receives every filled buffer of tracer
+        events (a :class:`CollisionEvents` view and the (n,) physical times of its rows;
+        copy them to keep them).  Returns the number of rows delivered.
         """
         st = self.state
         big = np.iinfo(np.int64).max
         cstop = big if collisions is None else int(collisions)
+        gstop = big if gas_collisions is None else int(gas_collisions)
         tmd = np.inf if md_time is None else float(md_time)
         tph = np.inf if physical_time is None else float(physical_time)
-        if cstop == big and tmd == np.inf and tph == np.inf and rows is None:
-            raise ValueError("advance needs collisions=, md_time=, physical_time= or rows=")
+        if (cstop == big and gstop == big and tmd == np.inf and tph == np.inf
+                and rows is None):
+            raise ValueError("advance needs collisions=, gas_collisions=, md_time=, "
+                             "physical_time= or rows=")
         b = self._buffer
         cap = len(b)
         delivered = 0
@@ -605,20 +584,19 @@ class EDMDSimulation:
                 return delivered
             bb = b if room == cap else b.head(room)
             events_before = self.events
-            nout = K.run_events(
-                st.P, st.img, st.mass, st.kind, st.tracer_id, st.count, st.IE, st.TE, st.head,
-                st.nxt, st.prv, st.m, st.L, st.w, st.QI, st.sh_id, st.sh_key, st.bhead, st.qs,
-                st.t_last, st.fast,
-                float(p.alpha), float(p.alpha0), self._tc, self._collapse_dt,
-                int(p.collapse_collisions), st.g, st.counters,
-                bb.tracer, bb.time, bb.position, bb.v_pre, bb.v_post, self._tphys[:room], 0,
-                st.tracer_rows, big if self.tracer_quota is None else self.tracer_quota,
-                cstop, tmd, tph)
+            args = run_events_arguments(
+                st, alpha_gg=p.alpha, alpha_tg=p.alpha0, t_c=self._tc,
+                collapse_dt=self._collapse_dt, collapse_count=p.collapse_collisions,
+                out=bb, out_tphys=self._tphys[:room],
+                quota=big if self.tracer_quota is None else self.tracer_quota,
+                collision_stop=cstop, gas_collision_stop=gstop, t_stop_md=tmd, t_stop_phys=tph)
+            nout = run_events(*args.values())
             if nout and on_events is not None:
                 on_events(b.head(nout), self._tphys[:nout])
             delivered += nout
             self._raise_on_status()
-            if (self.collisions >= cstop or self.time >= tmd or self.physical_time >= tph
+            if (self.collisions >= cstop or self.gas_collisions >= gstop or self.time >= tmd
+                    or self.physical_time >= tph
                     or (rows is not None and delivered >= rows)
                     or st.next_event_time() == np.inf
                     or (nout == 0 and self.events == events_before)):
@@ -628,24 +606,27 @@ class EDMDSimulation:
 
     def _raise_on_status(self):
         c = self.state.counters
-        status = int(c[K.C_STATUS])
-        if status == K.OK:
+        status = int(c[C_STATUS])
+        if status == OK:
             return
-        i, j = int(c[K.C_STATUS_I]), int(c[K.C_STATUS_J])
-        if status == K.COLLAPSE:
+        i, j = int(c[C_STATUS_I]), int(c[C_STATUS_J])
+        who = (f"test particle {i} and gas sphere {j}" if c[C_STATUS_TRACER]
+               else f"particles {i} and {j}")
+        if status == COLLAPSE:
             raise InelasticCollapseError(
-                f"inelastic collapse at t = {self.time:.6g}: particles {i} and {j} collided more "
+                f"inelastic collapse at t = {self.time:.6g}: {who} collided more "
                 f"than {self.params.collapse_collisions} times in a row within "
                 f"{self.params.collapse_time:g} mean free times of each other. Use the TC model "
                 "(--tc T_C, e.g. --tc 1e-4: collisions less than T_C mean free times after the "
                 "previous one are elastic), a larger alpha, or a more dilute gas")
-        if status == K.OVERLAP:
+        if status == OVERLAP:
             raise OverlapError(
-                f"particles {i} and {j} overlap at their collision at t = {self.time:.6g}: the event "
+                f"{who} overlap at their collision at t = {self.time:.6g}: the event "
                 "prediction lost a collision (round-off in a collapse?); rerun with --tc")
-        if status == K.NONFINITE:
+        if status == NONFINITE:
+            which = "test particle" if c[C_STATUS_TRACER] else "particle"
             raise InelasticCollapseError(
-                f"event times stopped advancing at t = {self.time:.6g} (particle {i}): the "
+                f"event times stopped advancing at t = {self.time:.6g} ({which} {i}): the "
                 "collision sequence has collapsed below double precision. Use the TC model "
                 "(--tc T_C), a larger alpha, or a more dilute gas")
         raise RuntimeError(f"EDMD kernel returned unknown status {status}")
@@ -661,9 +642,9 @@ class EDMDSimulation:
         ng = v.shape[0]
         v2 = np.einsum("ij,ij->i", v, v)
         e_gas = 0.5 * float(np.sum(st.mass[gas] * v2))
-        dof = 3 * (ng - 1) if (p.equal_tracer or ng == st.n) else 3 * ng
+        dof = 3 * (ng - 1) if (p.all_gas_tracers or ng == st.n) else 3 * ng
         t_md = 2.0 * e_gas / dof
-        lam = float(st.g[K.G_LAMBDA])
+        lam = float(st.g[G_LAMBDA])
         out = {
             "collisions_per_particle": self._collisions_per_particle(),
             "md_time": self.time,
@@ -673,12 +654,15 @@ class EDMDSimulation:
             "a2": 0.6 * float(np.mean(v2 ** 2)) / float(np.mean(v2)) ** 2 - 1.0,
             "rescale_factor": lam,
         }
-        if not p.equal_tracer:
+        if st.n_test:
+            out["temperature_ratio"] = (2.0 * self.tracer_kinetic_energy()
+                                        / (3 * st.n_test)) / t_md
+        elif not p.all_gas_tracers:
             vt = st.vel[~gas]
             e_t = 0.5 * float(np.sum(st.mass[~gas] * np.einsum("ij,ij->i", vt, vt)))
             out["temperature_ratio"] = (2.0 * e_t / (3 * vt.shape[0])) / t_md
         grid = max(2, int((ng / 10.0) ** (1.0 / 3.0)))
-        out["occupancy_variance_ratio"] = float(K.occupancy_variance_ratio(pos[gas], st.L, grid))
+        out["occupancy_variance_ratio"] = float(occupancy_variance_ratio(pos[gas], st.L, grid))
         out["occupancy_threshold"] = max(OCCUPANCY_THRESHOLD,
                                          1.0 + 6.0 * math.sqrt(2.0 / (grid ** 3 - 1)))
         k = 2.0 * math.pi / st.L
@@ -693,7 +677,8 @@ class EDMDSimulation:
         return out
 
     def _collisions_per_particle(self) -> float:
-        return 2.0 * self.collisions / self.state.n
+        """Collisions per sphere of the box on the box's clock (:attr:`box_collisions`)."""
+        return 2.0 * self.box_collisions / self.state.n
 
 
 def _counter_snapshot(sim):
@@ -701,22 +686,42 @@ def _counter_snapshot(sim):
     return st.g.copy(), st.counters.copy()
 
 
-def expected_collisions(params: EDMDParameters) -> float:
-    """Estimated collisions of any kind (gas-gas and tracer-gas, transient included) of one
-    replica: the unit in which :func:`simulate` reports progress.  Good to ~20 % (the
-    Maxwellian frequency ratio nu0/nu, Eq. Upsilon-def, and a Poisson model of the slowest
-    tracer, ~ 4/sqrt(Q) extra)."""
+def _tracer_per_gas_collision(p: EDMDParameters) -> float:
+    """Tracer-gas collisions per gas-gas collision, 2 N_t Upsilon / N_gas, Upsilon = nu0/nu the
+    Maxwellian collision-frequency ratio (paper Eq. (Upsilon-def))."""
     import theory
 
+    return 2.0 * p.tracers * float(
+        theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)) / p.gas_particles
+
+
+def expected_collisions(params: EDMDParameters) -> float:
+    """Estimated collisions of any kind (gas-gas and tracer-gas, transient included) of one
+    replica: the unit in which :func:`simulate` reports progress.  Good to ~20 %: tracer
+    collisions per gas-gas collision from :func:`_tracer_per_gas_collision`, and a Poisson
+    model of the slowest tracer, ~ 4/sqrt(Q) extra."""
     p = params
-    transient = math.ceil(p.transient * p.particles / 2)
+    transient = math.ceil(p.equilibration * p.particles / 2)
     q = p.tracer_discard + p.collisions_per_tracer
     rows = p.emitted_rows * (1.0 + 4.0 / math.sqrt(q))
-    if p.equal_tracer:
+    if p.all_gas_tracers:
         return float(transient + rows / 2.0)  # every collision gives two tracer rows
-    ratio = p.gas_particles / (2.0 * p.n_tracers * float(
-        theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)))
-    return float(transient + rows * (1.0 + ratio))
+    per_gas = _tracer_per_gas_collision(p)
+    if p.tracer_model == "test":
+        # the transient counts gas-gas collisions; the test particles collide meanwhile
+        transient *= 1.0 + per_gas
+    return float(transient + rows * (1.0 + 1.0 / per_gas))
+
+
+def expected_counted_collisions(params: EDMDParameters) -> float:
+    """Estimated collisions after the transient between spheres of the box (gas-gas and, for
+    real tracers, tracer-gas): the ones that cool the gas.  Test particles' collisions are
+    not among them (the gas does not feel them)."""
+    p = params
+    total = expected_collisions(p)
+    if p.tracer_model == "test":
+        total /= 1.0 + _tracer_per_gas_collision(p)  # the gas-gas share
+    return max(0.0, total - math.ceil(p.equilibration * p.particles / 2))
 
 
 def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=None, *,
@@ -750,7 +755,7 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
     quota = p.collisions_per_tracer
     if quota < 1:
         raise ValueError(f"tracer_collisions={p.tracer_collisions} gives no collision per tracer "
-                         f"({p.n_tracers} tracers): ask for at least {p.n_tracers} per replica")
+                         f"({p.tracers} tracers): ask for at least {p.tracers} per replica")
     if frame_clock not in ("md", "physical"):
         raise ValueError(f"frame_clock must be 'md' or 'physical', got {frame_clock!r}")
     if trajectory is not None and not (frame_interval is not None and frame_interval > 0):
@@ -786,10 +791,14 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
             progress(done - reported[0])
             reported[0] = done
 
+    # the box's clock: collisions of any kind with real tracers, gas-gas ones with test
+    # particles (so the gas alone sets the transient and the samples)
+    box_clock = "gas_collisions" if p.tracer_model == "test" else "collisions"
+
     # ---- transient (events dropped)
-    target = int(math.ceil(p.transient * n / 2))
-    while sim.collisions < target:
-        sim.advance(collisions=min(target, sim.collisions + per_sample))
+    target = int(math.ceil(p.equilibration * n / 2))
+    while sim.box_collisions < target:
+        sim.advance(**{box_clock: min(target, sim.box_collisions + per_sample)})
         take_sample()
         report()
         if st.next_event_time() == np.inf:
@@ -804,7 +813,7 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
     sim.start_counting(quota + discard)
     total = p.emitted_rows
 
-    acc = TracerAccumulator(p.n_tracers, max_lag=p.max_lag, msd_max_collisions=p.msd_max_collisions,
+    acc = TracerAccumulator(p.tracers, max_lag=p.max_lag, msd_max_collisions=p.msd_max_collisions,
                             discard=discard)
     counted = [0]
     writer = None
@@ -812,9 +821,15 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
     if trajectory is not None:
         from .io import GAS, TRACER, H5MDWriter
 
-        # the counted tracers, also when every particle is one (tracer = gas particle)
+        # the counted tracers, also when every particle is one (tracer = gas particle); test
+        # particles follow the spheres of the box, as tracers
+        nt = st.n_test
         species = np.where(st.tracer_id >= 0, TRACER, GAS).astype(np.int8)
-        writer = H5MDWriter(trajectory, st.L, species, st.mass, st.rad, p.to_dict(), sim.seed, UNITS)
+        writer = H5MDWriter(trajectory, st.L, np.concatenate([species, np.full(nt, TRACER,
+                                                                               np.int8)]),
+                            np.concatenate([st.mass, np.full(nt, st.mass0)]),
+                            np.concatenate([st.rad, np.full(nt, st.rad0)]), p.to_dict(),
+                            sim.seed, UNITS)
     if collision_log is not None:
         from .io import CollisionLogWriter
 
@@ -822,7 +837,12 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
 
     def frame():
         pos, img = sim.positions()
-        writer.write_frame(sim.events, sim.time, pos, img, np.ascontiguousarray(st.vel),
+        vel = st.vel
+        if st.n_test:
+            tpos, timg = sim.tracer_positions()
+            pos, img = np.concatenate([pos, tpos]), np.concatenate([img, timg])
+            vel = np.concatenate([vel, st.tracer_vel])
+        writer.write_frame(sim.events, sim.time, pos, img, np.ascontiguousarray(vel),
                            sim.physical_time)
 
     def consume(chunk, tphys):
@@ -839,15 +859,15 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
             frame()
             clock0 = sim.time if frame_clock == "md" else sim.physical_time
             next_frame = clock0 + frame_interval
-        next_sample = sim.collisions + per_sample
+        next_sample = sim.box_collisions + per_sample
         while counted[0] < total:
             kw = {}
             if next_frame is not None:
                 kw["md_time" if frame_clock == "md" else "physical_time"] = next_frame
-            sim.advance(collisions=next_sample, rows=total - counted[0],
-                        on_events=consume, **kw)
+            kw[box_clock] = next_sample
+            sim.advance(rows=total - counted[0], on_events=consume, **kw)
             report()
-            if sim.collisions >= next_sample:
+            if sim.box_collisions >= next_sample:
                 take_sample()
                 next_sample += per_sample
             if next_frame is not None:
@@ -877,15 +897,15 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
 def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
     st = sim.state
     g, c = st.g, st.counters
-    d_gg = int(c[K.C_COLL_GG] - c0[K.C_COLL_GG])
-    d_tg = int(c[K.C_COLL_TG] - c0[K.C_COLL_TG])
-    d_ev = int(c[K.C_EVENTS] - c0[K.C_EVENTS])
-    int_e = (g[K.G_INT_E_GAS] - g0[K.G_INT_E_GAS]) + (g[K.G_INT_E_TR] - g0[K.G_INT_E_TR])
-    virial = g[K.G_VIRIAL] - g0[K.G_VIRIAL]
+    d_gg = int(c[C_COLL_GG] - c0[C_COLL_GG])
+    d_tg = int(c[C_COLL_TG] - c0[C_COLL_TG])
+    d_ev = int(c[C_EVENTS] - c0[C_EVENTS])
+    int_e = (g[G_INT_E_GAS] - g0[G_INT_E_GAS]) + (g[G_INT_E_TR] - g0[G_INT_E_TR])
+    virial = g[G_VIRIAL] - g0[G_VIRIAL]
     ng = p.gas_particles
-    nt = p.n_tracers
-    dof = (ng - 1) if (p.equal_tracer) else ng
-    int_sqrt_e = g[K.G_INT_SQRT_E] - g0[K.G_INT_SQRT_E]
+    nt = p.tracers
+    dof = (ng - 1) if p.all_gas_tracers else ng
+    int_sqrt_e = g[G_INT_SQRT_E] - g0[G_INT_SQRT_E]
     # int sqrt(T_gas) dt with T_gas = 2 E_gas/(3 dof)
     int_sqrt_t = math.sqrt(2.0 / (3.0 * dof)) * int_sqrt_e
     nu_m = 4.0 * SQRT_PI * p.density
@@ -897,15 +917,15 @@ def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
         "cell_size": st.w,
         "packing_fraction": p.packing_fraction,
         "critical_length": p.critical_length,
-        "md_time": float(g[K.G_T] - g0[K.G_T]),
-        "physical_time": float(sim.physical_time - (g0[K.G_TP0] + g0[K.G_LAMBDA]
-                                                     * (g0[K.G_T] - g0[K.G_TM0]))),
+        "md_time": float(g[G_T] - g0[G_T]),
+        "physical_time": float(sim.physical_time - (g0[G_TP0] + g0[G_LAMBDA]
+                                                     * (g0[G_T] - g0[G_TM0]))),
         "collisions": d_gg + d_tg,
         "events": d_ev,
-        "cell_crossings": int(c[K.C_CROSS] - c0[K.C_CROSS]),
-        "stale_events": int(c[K.C_STALE] - c0[K.C_STALE]),
-        "rescales": int(c[K.C_RESCALES] - c0[K.C_RESCALES]),
-        "tc_elastic_collisions": int(c[K.C_ELASTIC_TC] - c0[K.C_ELASTIC_TC]),
+        "cell_crossings": int(c[C_CROSS] - c0[C_CROSS]),
+        "stale_events": int(c[C_STALE] - c0[C_STALE]),
+        "rescales": int(c[C_RESCALES] - c0[C_RESCALES]),
+        "tc_elastic_collisions": int(c[C_ELASTIC_TC] - c0[C_ELASTIC_TC]),
         "wall_seconds": wall,
         "collisions_per_second": (d_gg + d_tg) / wall_prod if wall_prod > 0 else np.nan,
         "events_per_second": d_ev / wall_prod if wall_prod > 0 else np.nan,
@@ -917,7 +937,7 @@ def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
         "collision_frequency_ratio": 1.0,
     }
     # tracer collisions in the production run, counted or not (after its quota a tracer goes on)
-    run_tr = 2 * d_gg if p.equal_tracer else d_tg
+    run_tr = 2 * d_gg if p.all_gas_tracers else d_tg
     md = out["md_time"]
     out["collisions_per_tracer"] = p.collisions_per_tracer
     out["tracer_collisions_run"] = run_tr
@@ -925,12 +945,15 @@ def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
     # relative to the E + Q rows every tracer emits (E dropped, see tracer_discard)
     out["tracer_discard"] = p.tracer_discard
     out["stopping_overhead"] = run_tr / p.emitted_rows - 1.0
-    out["tracer_collision_frequency"] = run_tr / p.n_tracers / md if md > 0 else np.nan
-    if not p.equal_tracer and d_gg > 0:
+    out["tracer_collision_frequency"] = run_tr / p.tracers / md if md > 0 else np.nan
+    if not p.all_gas_tracers and d_gg > 0:
         # nu0/nu: counted tracer-gas collisions per tracer over gas-gas collisions per gas particle
         out["collision_frequency_ratio"] = (d_tg / nt) / (2.0 * d_gg / ng)
-        ie_t = g[K.G_INT_E_TR] - g0[K.G_INT_E_TR]
-        ie_g = g[K.G_INT_E_GAS] - g0[K.G_INT_E_GAS]
+        if st.n_test:
+            ie_t = g[G_INT_E_TEST] - g0[G_INT_E_TEST]
+        else:
+            ie_t = g[G_INT_E_TR] - g0[G_INT_E_TR]
+        ie_g = g[G_INT_E_GAS] - g0[G_INT_E_GAS]
         out["temperature_ratio"] = (ie_t / nt) / (ie_g / ng)
     else:
         out["temperature_ratio"] = 1.0
@@ -943,7 +966,8 @@ def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
         if len(samples) >= 2 and (p.alpha < 1):
             s0, s1 = samples[0], samples[-1]
             ds = (s1["collisions_per_particle"] - s0["collisions_per_particle"])
-            # gas collisions per gas particle between the samples equal ds only without tracers
+            # gas collisions per gas particle between the samples equal ds only without real
+            # tracers (test particles: ds counts gas-gas collisions only)
             if ds > 0:
                 out["cooling_rate"] = -math.log(s1["temperature"] / s0["temperature"]) / ds
     return out
@@ -954,8 +978,12 @@ def compile_kernels() -> float:
     distinct tracers; returns the seconds it took.  Worker processes forked afterwards
     inherit the compiled kernels."""
     t0 = _time.perf_counter()
-    p = EDMDParameters(alpha=0.9, alpha0=0.8, mass_ratio=2.0, particles=64, density=0.05,
-                       tracer_fraction=0.1, tracer_collisions=64, transient=1.0, max_lag=2,
+    p = EDMDParameters(alpha=0.9, alpha0=0.8, mass_ratio=2.0, gas_particles=58, tracers=6,
+                       tracer_model="real", density=0.05, tracer_collisions=64,
+                       equilibration=1.0, max_lag=2,
                        msd_max_collisions=2)
     simulate(p, seed=0)
+    simulate(EDMDParameters(alpha=0.9, alpha0=0.8, mass_ratio=2.0, gas_particles=64, tracers=16,
+                            density=0.05, tracer_collisions=64, equilibration=1.0, max_lag=2,
+                            msd_max_collisions=2), seed=0)
     return _time.perf_counter() - t0

@@ -57,7 +57,7 @@ def estimate_seconds(method: str, units: float) -> float:
 FIX = {"dsmc": "ask for fewer --tracer-collisions per replica (more --replicas), or lower "
                "--gas-particles, --equilibration or --tracer-equilibration",
        "edmd": "ask for fewer --tracer-collisions per replica (more --replicas), or lower "
-               "--particles or --transient"}
+               "--particles or --equilibration"}
 
 
 def check_run_time(parts, *, workers: int | None, quiet: bool, what: str,

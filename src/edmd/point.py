@@ -1,4 +1,4 @@
-"""One EDMD point as independent replicas: the replica task and the summary.
+"""One EDMD point as independent replicas: the replica task, the summary, the box size.
 
 :class:`EDMDTask` runs one replica (picklable, for a process pool) and
 :func:`summarise` combines the replicas into the ``hcs-tracer edmd --json``
@@ -16,9 +16,10 @@ import numpy as np
 from analysis import ReplicaEnsemble, ReplicaResult
 from analysis.ensemble import run_summary
 
-from .simulation import UNITS, EDMDParameters, expected_collisions, simulate
+from .parameters import EDMDParameters
+from .simulation import UNITS, expected_collisions, simulate
 
-__all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag",
+__all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag", "point_parameters",
            "particles_for_box_fraction", "STABLE_BOX_FRACTION"]
 
 # Box edge as a fraction of L_c chosen by default for EDMD cross-checks: well
@@ -60,6 +61,36 @@ def particles_for_box_fraction(alpha, density, box_fraction, max_particles, min_
     return n, box, box / ell, box / lc
 
 
+def point_parameters(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, density,
+                     tracer_collisions, replicas=1, box_fraction=STABLE_BOX_FRACTION,
+                     max_gas_particles=4000, min_gas_particles=500, tracers_per_gas=None,
+                     **fields) -> EDMDParameters:
+    """The EDMDParameters of one point and budget, as DSMC's ``dsmc.point.point_parameters``.
+
+    ``tracer_collisions`` counts over ``replicas`` (each gets the ceiling of its share).
+    Without ``gas_particles`` the box is ``box_fraction`` of L_c
+    (:func:`particles_for_box_fraction`, N_gas capped to [``min_gas_particles``,
+    ``max_gas_particles``]; ValueError if even the floor would reach L_c).
+    ``tracers_per_gas``: N_t = round(tracers_per_gas N_gas) test particles (instead of
+    ``tracers``).  ``fields``: other EDMDParameters fields (``tracer_model``, ``tracers``,
+    ...); max_lag defaults to :func:`default_max_lag`, msd_max_collisions to 2 K.
+    """
+    fields = {k: v for k, v in fields.items() if v is not None}
+    if "gas_particles" not in fields:
+        fields["gas_particles"], *_ = particles_for_box_fraction(
+            alpha, density, box_fraction, max_gas_particles, min_gas_particles)
+    if tracers_per_gas is not None:
+        if "tracers" in fields:
+            raise ValueError("give tracers or tracers_per_gas, not both")
+        fields["tracers"] = int(round(tracers_per_gas * fields["gas_particles"]))
+    if "max_lag" not in fields:
+        EDMDParameters(alpha, alpha0, mass_ratio, size_ratio)  # the message names the point
+        fields["max_lag"] = default_max_lag(alpha, alpha0, mass_ratio, size_ratio)
+    fields.setdefault("msd_max_collisions", 2 * fields["max_lag"])
+    return EDMDParameters(alpha, alpha0, mass_ratio, size_ratio, density=density,
+                          tracer_collisions=-(-int(tracer_collisions) // int(replicas)), **fields)
+
+
 class EDMDTask:
     """Picklable replica task for a process pool (e.g. :func:`hcs_tracer.pool.run_replicas`).
 
@@ -99,7 +130,8 @@ _NOT_AVERAGED = ("wall_seconds", "collisions", "events", "cell_crossings", "stal
 
 def summarise(params: EDMDParameters, results, *, seed: int, wall_seconds=None,
               tracer_collisions_requested=None, theory=None) -> dict:
-    """The JSON object of ``hcs-tracer edmd --json``: the keys of ``hcs-tracer dsmc`` plus EDMD ones.
+    """The JSON object of ``hcs-tracer edmd --json``: the keys of ``hcs-tracer dsmc`` plus
+    EDMD ones.
 
     ``results``: the replicas' :class:`analysis.ReplicaResult` in replica order.
     Lengths are reported in units of the Maxwell mean free path of the gas
@@ -130,9 +162,11 @@ def summarise(params: EDMDParameters, results, *, seed: int, wall_seconds=None,
     out.update({
         "density": p.density,
         "particles": int(p.particles),
-        "tracers": p.n_tracers,
+        "tracers": p.tracers,
         "gas_particles": p.gas_particles,
-        "tracer_fraction": 1.0 if p.equal_tracer else p.n_tracers / p.particles,
+        "tracer_model": p.tracer_model,
+        # real: tracers / spheres of the box (1: every gas particle); test: tracers / N_gas
+        "tracer_fraction": p.tracer_fraction,
         "box_length": p.box_length,
         "critical_length": p.critical_length,
         "cell_size": scal[0]["cell_size"],
