@@ -46,6 +46,12 @@ CELL_OCCUPANCY = 0.25
 #: Largest packing fraction random sequential insertion is asked to start from.
 MAX_PACKING_FRACTION = 0.3
 
+#: Lowest gas density n sigma^3.  There the mean free path 1/(sqrt2 pi n sigma^2) is 2250 sigma,
+#: longer than the box of any gas below 10^6 spheres, so every free path wraps the periodic
+#: box and a collision costs thousands of cell crossings; the dilute limit n -> 0 is DSMC's
+#: (exactly) or an extrapolation from n sigma^3 >= 10^-3.
+MIN_DENSITY = 1e-4
+
 
 def carnahan_starling_chi(packing_fraction):
     """Pair correlation at contact chi = (1 - phi/2)/(1 - phi)^3 (Carnahan-Starling)."""
@@ -168,6 +174,13 @@ class EDMDParameters:
         if not (isinstance(self.density, (int, float)) and 0 < self.density < math.inf):
             raise ValueError(f"density must be a finite number > 0 (gas number density "
                              f"n sigma^3), got {self.density!r}")
+        if self.density < MIN_DENSITY:
+            raise ValueError(
+                f"density={self.density:g} is below {MIN_DENSITY:g}: the mean free path "
+                f"({self.mean_free_path:.3g} sigma) would wrap the periodic box many times per "
+                "collision and the run would spend its time crossing cells; use a density >= "
+                f"{MIN_DENSITY:g} (extrapolate to n -> 0 from a few densities) or hcs-tracer dsmc, "
+                "which is the n -> 0 limit")
         phi = self.packing_fraction
         if phi > MAX_PACKING_FRACTION:
             gas, tracers = self._sphere_volumes()

@@ -15,7 +15,8 @@ import sys
 import warnings
 
 from .cli import UsageError, in_option_names
-from .point_options import add_point_arguments, add_run_arguments, check_point_and_run, parse_count
+from .point_options import (add_dimension_argument, add_point_arguments, add_run_arguments,
+                            check_point_and_run, parse_count, parse_dimension)
 
 HELP = "event-driven MD of the HCS with tracers: the DSMC measures from a different dynamics"
 
@@ -23,6 +24,7 @@ HELP = "event-driven MD of the HCS with tracers: the DSMC measures from a differ
 def add_parser(subparsers):
     p = subparsers.add_parser("edmd", help=HELP, description=__doc__.splitlines()[0])
     add_point_arguments(p)
+    add_dimension_argument(p)
     add_run_arguments(p, default_collisions="1e6",
                       collisions_help="requested tracer collisions over all replicas (default 1e6); "
                                       "each tracer counts exactly Q = per-replica // tracers of them")
@@ -85,6 +87,9 @@ def build_parameters(args):
     from edmd import EDMDParameters, default_max_lag
 
     alpha0 = check_point_and_run(args)
+    if parse_dimension(args.dimension) == 2:
+        raise UsageError("--dimension 2: EDMD of hard disks is not available; hard disks run by "
+                         "DSMC (hcs-tracer dsmc --dimension 2, or compare --dimension 2 --no-edmd)")
     if not (math.isfinite(args.density) and args.density > 0):
         raise UsageError(f"--density must be a finite number > 0; got {args.density:g}")
     if args.particles < 2:
