@@ -138,11 +138,12 @@ def test_edmd_without_msd_times_no_time_keys(capsys):
 
 
 def test_edmd_msd_times_beyond_the_float_range_refused_before_running(capsys):
+    # a budget of 5000 collisions per tracer: the time run's s0(T_MAX) = 3412 fits in it
     assert main(["edmd", *EDMD_SMALL, "--alpha", "0.3", "--alpha0", "0.3",
-                 "--msd-times", "1e-3:1e300"]) == 2
+                 "--tracer-collisions", "3e6", "--msd-times", "1e-3:1e300"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("hcs-tracer edmd: error: --msd-times")
-    assert "lower T_MAX" in err and "e+151 tau(0)" in err
+    assert "holds in a float" in err and "e+151 tau(0)" in err and "lower T_MAX" in err
 
 
 def test_edmd_human_output_has_the_time_rows(capsys):

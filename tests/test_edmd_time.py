@@ -115,8 +115,12 @@ def test_msd_times_are_validated():
         _params("test", msd_times=(0.0, 1.0))
     # the HCS cools by exp(-zeta s) over s collisions: T_MAX = 1e300 tau(0) at alpha = 0.3
     # takes s ~ 4500, beyond the float range of the physical time's scale factor
-    with pytest.raises(ValueError, match=r"msd_times: T_MAX = 1e\+300 .*lower T_MAX"):
-        EDMDParameters(0.3, 0.3, gas_particles=500, msd_times=(1.0, 1e300))
+    with pytest.raises(ValueError, match=r"msd_times: T_MAX = 1e\+300 .*in a float"):
+        EDMDParameters(0.3, 0.3, gas_particles=500, tracer_collisions=500 * 5000,
+                       msd_times=(1.0, 1e300))
+    # the budget: s0(T_MAX) collisions per tracer must not exceed the counted Q = 4
+    with pytest.raises(ValueError, match=r"msd_times: .*more than the 4 per tracer"):
+        _params("test", msd_times=(1.0, 100.0))
     assert _params("test").to_dict()["msd_times"] == pytest.approx(list(GRID))
 
 
