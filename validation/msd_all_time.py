@@ -13,7 +13,13 @@ t = 0; tau0(0) is the tracer's, t_n~ the time of n~ = -1/ln(Omega) collisions, t
                 strong inelasticity): t_zeta ~ 6 << t << t_n~ ~ 1600, straight in N while
                 N ~ ln t, so <R^2> ~ ln^2 t;
   elastic       alpha = alpha0 = 1 (the control): ballistic, then normal diffusion for ever.
-Each point: one `hcs-tracer dsmc --msd-times` run.  Writes
+Each point: one `hcs-tracer dsmc --msd-times` run and, where EDMD is physical (the diffusive
+and elastic points), one `hcs-tracer edmd --msd-times` run of the equal tracer at n sigma^3 =
+0.01 (its <R^2(t)> in units of the Enskog mean free path ell/chi, its time in the Enskog
+tau(0): the Enskog gas is the Boltzmann gas with every rate times chi).  Not at alpha = 0.1:
+there EDMD ends in inelastic collapse (1000 spheres at n sigma^3 = 0.01 collapse after ~3000
+MD time units, before T_MAX; the box, 3.3 ell, is below L_c = 14 ell, so it is not the
+shear instability) and the TC model that would prevent it changes the dynamics.  Writes
 validation/results/msd_all_time[_quick].{json,png}; the JSON holds every curve of the figure
 and, per point, where the measured <R^2(t)> and Eq. (x) evaluated at the measured <N(t)>
 (with the measured MSD per collision) agree within 5 %: the approximation N = <N(t)>, which
@@ -49,6 +55,10 @@ POINTS = {
     "elastic": (1.0, 1.0, 1.0, 1e3, 2000, 20000),
 }
 QUICK = dict(replicas=2, tracers=300, gas=3000)
+# EDMD: the points where it is physical, its spheres and density (L = 46 sigma = 2 ell < L_c)
+EDMD_POINTS = ("diffusive", "elastic")
+EDMD_PARTICLES = {"full": 1000, "quick": 300}
+EDMD_DENSITY = 0.01
 T_MIN = 1e-3
 PER_DECADE = 5
 AGREEMENT = 0.05        # |measured/Eq. x - 1| below this: N = <N(t)> holds
@@ -71,6 +81,45 @@ def run_point(name, alpha, m0, s0, t_max, *, replicas, tracers, gas, seed, worke
                      tracers=tracers, gas_particles=gas, msd_times=msd_times)
     out["validation_process_seconds"] = time.process_time() - t0
     return out
+
+
+def run_edmd_point(alpha, m0, s0, t_max, *, replicas, particles, seed, workers):
+    """One `hcs-tracer edmd --msd-times` run of the equal tracer (every sphere a tracer) with
+    a counted run of 1.2 s0(T_MAX) collisions per tracer (the budget rule asks for >= 1)."""
+    from edmd import EDMDParameters
+    from hcs_tracer.point_options import parse_msd_times
+    from hcs_tracer.points import edmd_point
+
+    msd_times = parse_msd_times(f"{T_MIN:g}:{t_max:g}:{PER_DECADE}")
+    quota = int(max(64, math.ceil(1.2 * float(theory.tracer_collisions(t_max, alpha, alpha,
+                                                                        m0, s0)))))
+    p = EDMDParameters(alpha, alpha, m0, s0, gas_particles=particles, density=EDMD_DENSITY,
+                       tracer_collisions=quota * particles, max_lag=16, msd_max_collisions=32,
+                       msd_times=msd_times)
+    t0 = time.process_time()
+    out = edmd_point(p, replicas, seed, workers=workers, quiet=True)
+    out["validation_process_seconds"] = time.process_time() - t0
+    return out
+
+
+def analyse_edmd(out, dsmc):
+    """EDMD's curves in the Enskog units (ell/chi, tau(0) = 1/nu_E(0)) next to DSMC's, and z =
+    (EDMD - DSMC)/(combined SE) of <R^2(t)> on the common grid."""
+    from edmd import carnahan_starling_chi
+
+    chi = float(carnahan_starling_chi(out["packing_fraction"]))
+    r2 = np.array(out["msd_time"], dtype=float) * chi ** 2
+    r2_se = np.array(out["msd_time_se"], dtype=float) * chi ** 2
+    n = np.array(out["collisions_time"], dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = (r2 - dsmc["msd_time"]) / np.hypot(r2_se, dsmc["msd_time_se"])
+    return {"t": np.array(out["msd_time_grid"]), "msd_time": r2, "msd_time_se": r2_se,
+            "collisions_time": n, "collisions_time_se": np.array(out["collisions_time_se"],
+                                                                 dtype=float),
+            "chi": chi, "density": out["density"], "particles": out["particles"],
+            "replicas": out["replicas"], "z_vs_dsmc": z,
+            "max_abs_z_vs_dsmc": float(np.nanmax(np.abs(z))),
+            "core_seconds": out["core_seconds"]}
 
 
 def analyse(name, out):
@@ -179,6 +228,11 @@ def draw(results, path):
         ax.plot(t, r["eq_x_measured_n"] / rr, "--", color="tab:blue",
                 label="Eq. (x) at N = measured ⟨N(t)⟩, measured ⟨R²⟩/N")
         ax.plot(t, r["ballistic"] / rr, ":", color="tab:green", label="⟨v(0)²⟩ t²")
+        e = r.get("edmd")
+        if e is not None:
+            ax.errorbar(e["t"], e["msd_time"] / rr, yerr=2 * e["msd_time_se"] / rr, fmt="x",
+                        ms=4, color="tab:orange",
+                        label=f"EDMD ⟨R²(t)⟩ (±2 SE), nσ³ = {e['density']:g}, ℓ/χ")
         ax.set(xscale="log", yscale="log", xlabel="t / τ(0)", ylabel="⟨R²(t)⟩ / ⟨r²⟩",
                ylim=(max(1e-8, np.nanmin(r["msd_time"] / rr) / 3),
                      np.nanmax(r["msd_time"] / rr) * 3))
@@ -189,6 +243,9 @@ def draw(results, path):
         ax = row[1]
         ax.plot(t, r["collisions_time"] / r["s0"], "o-", ms=3, color="k",
                 label="⟨N(t)⟩ / s0(t) (Eq. s0t)")
+        if e is not None:
+            ax.plot(e["t"], e["collisions_time"] / r["s0"], "x-", ms=4, color="tab:orange",
+                    label="EDMD ⟨N(t)⟩ / s0(t)")
         ax.plot(t, r["ratio_to_eq_x_measured_n"], "s-", ms=3, color="tab:blue",
                 label="⟨R²(t)⟩ / Eq. (x) at measured ⟨N(t)⟩")
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -235,9 +292,9 @@ def draw(results, path):
             ax.text(nt, 0.97, " ñ", transform=ax.get_xaxis_transform(), va="top", fontsize=9)
         ax.set(xscale="log", yscale="log", xlabel="collisions N", ylabel="⟨R²_N⟩ / ⟨r²⟩")
         ax.legend(fontsize=7.5, loc="upper left")
-    fig.suptitle("MSD at all times, DSMC (physical HCS time t, units of the gas's mean free "
-                 "time τ(0) at t = 0) against Eqs. (x), (s0t), (MSDRWNfinita), (Nsmall)",
-                 fontsize=12)
+    fig.suptitle("MSD at all times, DSMC and EDMD (physical HCS time t, units of the gas's "
+                 "mean free time τ(0) at t = 0) against Eqs. (x), (s0t), (MSDRWNfinita), "
+                 "(Nsmall)", fontsize=12)
     fig.tight_layout(rect=(0, 0, 1, 0.98))
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -250,6 +307,7 @@ def main(argv=None):
     ap.add_argument("--replicas", type=int, default=None, help="per point (default 4)")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--no-edmd", action="store_true", help="DSMC only")
     ap.add_argument("--out", default=RESULTS)
     args = ap.parse_args(argv)
     replicas = args.replicas or (QUICK["replicas"] if args.quick else 4)
@@ -262,6 +320,16 @@ def main(argv=None):
         out = run_point(name, alpha, m0, s0, t_max, replicas=replicas, tracers=tracers, gas=gas,
                         seed=args.seed, workers=args.workers)
         res = analyse(name, out)
+        if name in EDMD_POINTS and not args.no_edmd:
+            eout = run_edmd_point(alpha, m0, s0, t_max, replicas=replicas, seed=args.seed,
+                                  particles=EDMD_PARTICLES["quick" if args.quick else "full"],
+                                  workers=args.workers)
+            res["edmd"] = analyse_edmd(eout, res)
+            runs[name + " edmd"] = {k: eout[k] for k in ("parameters", "tracer_collisions",
+                                                         "core_seconds")}
+            print(f"{name} EDMD: max |z| of <R^2(t)> against DSMC "
+                  f"{res['edmd']['max_abs_z_vs_dsmc']:.2f}; {eout['core_seconds']:.0f} core s",
+                  flush=True)
         results.append(res)
         runs[name] = {k: out[k] for k in ("parameters", "tracer_collisions",
                                           "tracer_collisions_total", "gas_collisions_total",
