@@ -80,8 +80,9 @@ def test_msd_times_too_dense_for_memory_exit_2(monkeypatch, capsys):
     assert "memory of this machine" in err and "fewer --msd-times" in err
 
 
-def test_human_output_has_the_time_rows(capsys):
-    assert main(["dsmc", *SMALL, "--msd-times", "1e-2:1e2:2"]) == 0
+@pytest.mark.parametrize("command, times", [("dsmc", "1e-2:1e2:2"), ("edmd", "1e-2:1e1:1")])
+def test_human_output_has_the_time_rows(command, times, capsys):
+    assert main([command, *SMALL_OF[command], "--msd-times", times]) == 0
     text = capsys.readouterr().out
     assert "t/tau(0)     <R^2(t)> (ell^2)          <N(t)>" in text
     rows = text[text.index("t/tau(0)"):].splitlines()[1:3]
@@ -144,14 +145,6 @@ def test_edmd_msd_times_beyond_the_float_range_refused_before_running(capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("hcs-tracer edmd: error: --msd-times")
     assert "holds in a float" in err and "e+151 tau(0)" in err and "lower T_MAX" in err
-
-
-def test_edmd_human_output_has_the_time_rows(capsys):
-    assert main(["edmd", *EDMD_SMALL, "--msd-times", "1e-2:1e1:1"]) == 0
-    text = capsys.readouterr().out
-    assert "t/tau(0)     <R^2(t)> (ell^2)          <N(t)>" in text
-    rows = text[text.index("t/tau(0)"):].splitlines()[1:3]
-    assert [float(r.split()[0]) for r in rows] == [0.01, 0.1]
 
 
 def test_edmd_msd_times_beyond_the_budget_say_what_it_reaches(capsys):

@@ -41,7 +41,7 @@ from .events import CollisionEvents
 from .json_values import jsonable
 
 __all__ = ["TracerAccumulator", "log_collision_grid", "log_time_grid", "default_bins",
-           "check_msd_times"]
+           "check_msd_times", "msd_times_record"]
 
 FORMAT = "hcs-tracer-analysis"
 FORMAT_VERSION = 1
@@ -97,6 +97,16 @@ def check_msd_times(times, unit: str) -> tuple:
         raise ValueError(f"msd_times must be strictly increasing positive finite times "
                          f"({unit}); got {times!r}")
     return tuple(float(v) for v in t)
+
+
+def msd_times_record(parameters: dict) -> dict:
+    """A simulator's parameters as recorded (``to_dict``): ``msd_times`` as a list, or left
+    out when None, so that a run without the time run records what it did before."""
+    if parameters["msd_times"] is None:
+        del parameters["msd_times"]
+    else:
+        parameters["msd_times"] = list(parameters["msd_times"])
+    return parameters
 
 
 def equilibration_collisions(mass_ratio: float) -> float:

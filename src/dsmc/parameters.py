@@ -10,7 +10,7 @@ import numpy as np
 
 import theory
 from analysis import (CollisionEvents, TracerAccumulator, check_msd_times,
-                      equilibration_collisions)
+                      equilibration_collisions, msd_times_record)
 
 from . import _kernels as K
 
@@ -140,12 +140,7 @@ class DSMCParameters:
         return int(8 * self.tracers * max(1.0, self.size_ratio) ** 2 * self.dt * 2 + 1000)
 
     def to_dict(self) -> dict:
-        d = asdict(self)
-        if d["msd_times"] is None:
-            del d["msd_times"]   # a run without the time run records what it did before
-        else:
-            d["msd_times"] = list(d["msd_times"])
-        return d
+        return msd_times_record(asdict(self))
 
 
 def check_int(name, v, lo):

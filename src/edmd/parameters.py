@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from analysis import (CollisionEvents, TracerAccumulator, check_msd_times,
-                      equilibration_collisions)
+                      equilibration_collisions, msd_times_record)
 
 __all__ = ["EDMDParameters", "TRACER_MODELS", "memory_estimate", "machine_memory",
            "default_cell_size", "box_length", "carnahan_starling_chi", "CELL_OCCUPANCY",
@@ -397,12 +397,7 @@ class EDMDParameters:
         return default_cell_size(self.particles / L ** 3, self.contact_distance, L)
 
     def to_dict(self) -> dict:
-        d = asdict(self)
-        if d["msd_times"] is None:
-            del d["msd_times"]   # a run without the time run records what it did before
-        else:
-            d["msd_times"] = list(d["msd_times"])
-        return d
+        return msd_times_record(asdict(self))
 
 
 def time_run_collisions(params: EDMDParameters) -> float:
