@@ -359,3 +359,16 @@ def test_critical_length():
     assert np.isinf(theory.critical_length(1.0))
     lc = theory.critical_length(np.linspace(0.5, 0.99, 20))
     assert (np.diff(lc) > 0).all()  # weaker dissipation: larger stable boxes (the minimum is near alpha = 0.35)
+
+
+def test_tracer_collisions_time_inverts_s0():
+    """Eq. s0t inverted: s0(t(n)) = n (HCS and elastic, where t = n/Upsilon), +inf beyond the
+    float range."""
+    n = np.array([0.5, 10.0, 300.0])
+    for alpha in (0.3, 0.9, 1.0):
+        t = theory.tracer_collisions_time(n, alpha, 0.7, 2.0, 0.5)
+        np.testing.assert_allclose(theory.tracer_collisions(t, alpha, 0.7, 2.0, 0.5), n,
+                                   rtol=1e-12)
+    ups = float(theory.upsilon(1.0, 0.7, 2.0, 0.5))
+    assert theory.tracer_collisions_time(10.0, 1.0, 0.7, 2.0, 0.5) == pytest.approx(10.0 / ups)
+    assert theory.tracer_collisions_time(1e6, 0.5, 0.5, 1.0, 1.0) == np.inf
