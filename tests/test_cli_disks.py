@@ -54,7 +54,7 @@ def test_python_api_takes_the_dimension(capsys):
 
 
 @pytest.mark.parametrize("value", ["4", "1", "2.5", "x", ""])
-@pytest.mark.parametrize("command", ["dsmc", "compare"])
+@pytest.mark.parametrize("command", ["dsmc", "compare", "edmd"])
 def test_a_dimension_other_than_2_or_3_exits_2_naming_the_option(command, value, capsys):
     code, _, err = _run(capsys, [command, "--alpha", "0.8", "--dimension", value, "--quiet"])
     assert code == 2 and len(err.strip().splitlines()) == 1
@@ -132,3 +132,9 @@ def test_sweep_config_with_a_bad_dimension_exits_2_naming_the_key(tmp_path, caps
     assert code == 2 and word in err and "--dimension" not in err
     assert len(err.strip().splitlines()) == 1
 
+
+
+def test_edmd_of_disks_is_refused_in_one_line_pointing_to_dsmc(capsys):
+    code, out, err = _run(capsys, ["edmd", "--alpha", "0.8", "--dimension", "2", "--quiet"])
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "EDMD of hard disks is not available" in err and "dsmc --dimension 2" in err

@@ -35,9 +35,10 @@ __all__ = ["dsmc_point", "edmd_point", "dsmc_task", "edmd_task", "summarise_poin
            "run_units", "write_replica", "read_replica", "compile_kernels", "COMPILE_TIME"]
 
 # How long compiling a method's kernels takes with an empty Numba cache (measured on the
-# project's 2-core host, NUMBA_CACHE_DIR an empty directory: DSMC 14 s, EDMD 56 s of CPU,
-# each including the analysis kernels; loading them from the cache takes 0.3-0.5 s).
-COMPILE_TIME = {"dsmc": "about 15 s", "edmd": "about 1 min"}
+# project's 2-core host, an empty cache: DSMC 14 s; EDMD 265 s of CPU for both of its loops,
+# the gas with real tracers and the gas with test particles; each including the analysis
+# kernels; loading them from the cache takes 0.3-0.5 s).
+COMPILE_TIME = {"dsmc": "about 15 s", "edmd": "about 4-5 min"}
 COMPILE_NOTICE_SECONDS = 3.0
 
 
