@@ -54,8 +54,9 @@ LOG_FLOAT_MAX = 709.0
 
 #: Lowest gas density n sigma^3.  There the mean free path 1/(sqrt2 pi n sigma^2) is 2250 sigma,
 #: longer than the box of any gas below 10^6 spheres, so every free path wraps the periodic
-#: box and a collision costs thousands of cell crossings; the dilute limit n -> 0 is DSMC's
-#: (exactly) or an extrapolation from n sigma^3 >= 10^-3.
+#: box, and the cell crossings per collision grow as n falls (500 spheres: 53 k collisions per
+#: CPU-s at 10^-2, 4.2 k at 10^-4); the dilute limit n -> 0 is DSMC's (exactly) or an
+#: extrapolation from a few densities.
 MIN_DENSITY = 1e-4
 
 
@@ -192,7 +193,8 @@ class EDMDParameters:
             raise ValueError(
                 f"density={self.density:g} is below {MIN_DENSITY:g}: the mean free path "
                 f"({self.mean_free_path:.3g} sigma) would wrap the periodic box many times per "
-                "collision and the run would spend its time crossing cells; use a density >= "
+                "collision and the run would spend its time crossing cells (at 1e-4 already a "
+                "twelfth of the rate at 1e-2); use a density >= "
                 f"{MIN_DENSITY:g} (extrapolate to n -> 0 from a few densities) or hcs-tracer dsmc, "
                 "which is the n -> 0 limit")
         phi = self.packing_fraction
