@@ -1116,13 +1116,14 @@ def test_tracer_models_parameters_and_their_bad_input():
         EDMDParameters(**big, tracer_model="real")
     assert EDMDParameters(**big).packing_fraction == pytest.approx(math.pi / 6 * 0.01)
     # a tracer count beyond the machine's memory: the estimate, and what to lower
-    from edmd import machine_memory, memory_estimate
+    from analysis.machine import physical_memory
+    from edmd import memory_estimate
 
     with pytest.raises(ValueError, match=r"^tracers=1000000000: one replica needs about "
                                          r"[0-9.]+ GiB \(memory_estimate; [0-9]+ bytes per "
                                          r"tracer\), more than this machine's .*use fewer tracers"):
         EDMDParameters(**distinct, tracers=10**9)
-    assert memory_estimate(p) < machine_memory()
+    assert memory_estimate(p) < physical_memory()
 
 
 def test_cli_tracer_model_options_and_their_bad_input(capsys, tmp_path):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -11,6 +10,7 @@ import numpy as np
 import theory
 from analysis import (CollisionEvents, TracerAccumulator, check_msd_times,
                       equilibration_collisions, msd_times_record)
+from analysis.machine import physical_memory
 
 from . import _kernels as K
 
@@ -171,23 +171,6 @@ def memory_estimate(params: DSMCParameters) -> int:
     rows = max(MIN_CHUNK_EVENTS, p.chunk) + p.buffer_headroom
     row += 8   # the physical clock of every row
     return int(_gas_bytes(p) + _tracer_bytes(p) + scalars + rows * row + accumulator)
-
-
-def physical_memory() -> int | None:
-    """Bytes of physical memory of this machine (``sysconf``, else /proc/meminfo MemTotal);
-    None if neither says."""
-    try:
-        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    except (AttributeError, ValueError, OSError):
-        pass
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemTotal:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return None
 
 
 def _check_simulated_ranges(p: DSMCParameters) -> None:

@@ -20,13 +20,13 @@ Public API::
 """
 
 from .parameters import (TRACER_MODELS, EDMDParameters, box_length, carnahan_starling_chi,
-                         default_cell_size, machine_memory, memory_estimate)
+                         default_cell_size, memory_estimate)
 from .point import EDMDTask, default_max_lag, point_parameters, summarise, theory_record
 from .simulation import (UNITS, ClusteringWarning, EDMDSimulation, EDMDState,
                          InelasticCollapseError, OverlapError, compile_kernels,
                          expected_collisions, simulate)
 
-__all__ = ["EDMDParameters", "TRACER_MODELS", "memory_estimate", "machine_memory",
+__all__ = ["EDMDParameters", "TRACER_MODELS", "memory_estimate",
            "EDMDSimulation", "EDMDState", "simulate", "expected_collisions", "compile_kernels",
            "EDMDTask", "summarise", "theory_record", "default_max_lag", "point_parameters",
            "default_cell_size",

@@ -25,15 +25,15 @@ would not fit in the machine's memory is refused.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from analysis import (CollisionEvents, TracerAccumulator, check_msd_times,
                       equilibration_collisions, msd_times_record)
+from analysis.machine import physical_memory
 
-__all__ = ["EDMDParameters", "TRACER_MODELS", "memory_estimate", "machine_memory",
+__all__ = ["EDMDParameters", "TRACER_MODELS", "memory_estimate",
            "default_cell_size", "box_length", "carnahan_starling_chi", "CELL_OCCUPANCY",
            "LOG_FLOAT_MAX", "time_run_collisions"]
 
@@ -84,14 +84,6 @@ def default_cell_size(total_density: float, contact: float, length: float,
     w = max(contact, (occupancy / total_density) ** (1.0 / 3.0))
     m = max(3, int(length / w))
     return length / m
-
-
-def machine_memory() -> int:
-    """Bytes of physical memory of this machine (0 if the system does not say)."""
-    try:
-        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
-    except (AttributeError, OSError, ValueError):
-        return 0
 
 
 @dataclass(frozen=True)
@@ -247,7 +239,7 @@ class EDMDParameters:
             object.__setattr__(self, "msd_times", check_msd_times(self.msd_times,
                                                                   "units of tau(0)"))
             _check_time_run(self)
-        need, have = memory_estimate(self), machine_memory()
+        need, have = memory_estimate(self), physical_memory()
         if have and need > have:
             per_tracer = _tracer_bytes(self)
             name = "tracers" if per_tracer * self.tracers > need / 2 else "gas_particles"
