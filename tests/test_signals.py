@@ -98,7 +98,10 @@ def test_sigkill_of_dsmc_takes_its_workers_along(tmp_path):
 def test_sigterm_keeps_the_finished_replicas_and_nothing_half_written(tmp_path):
     import h5py
 
-    proc = start([*DSMC, "--output", "run.h5"], tmp_path)
+    # 40 replicas of ~1 s: on a quiet host 12 could all end between the first flush and the
+    # signal, and then there is nothing to interrupt
+    long_run = [("8e7" if a == "2.4e7" else "40" if a == "12" else a) for a in DSMC]
+    proc = start([*long_run, "--output", "run.h5"], tmp_path)
     kids = workers_of(proc)
     tmp = tmp_path / f".run.h5.{proc.pid}.tmp"
 
@@ -114,13 +117,13 @@ def test_sigterm_keeps_the_finished_replicas_and_nothing_half_written(tmp_path):
     code, out, err = finish(proc)
     assert code == 143 and out == ""
     assert len(err) == 1 and err[0].startswith("hcs-tracer dsmc: interrupted by SIGTERM; "), err
-    assert "run.h5 keeps the" in err[0] and "of 12 (no summary)" in err[0]
+    assert "run.h5 keeps the" in err[0] and "of 40 (no summary)" in err[0]
     assert not any(alive(k) for k in kids)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]
     with h5py.File(tmp_path / "run.h5", "r") as f:
         assert f.attrs["status"] == "interrupted" and "summary" not in f
         kept = len(f["replicas"])
-    assert 1 <= kept < 12 and f"keeps the {kept} finished replica" in err[0]
+    assert 1 <= kept < 40 and f"keeps the {kept} finished replica" in err[0]
     from hcs_tracer.cli import main
 
     assert main(["inspect", str(tmp_path / "run.h5")]) == 0  # readable, sealed
