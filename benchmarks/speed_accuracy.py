@@ -66,8 +66,6 @@ VARIANTS = {
     "dsmc N_gas=100": ("dsmc", {"gas_particles": 100}, "finite-N Kac bias (O(1/N_gas))"),
     "edmd n=0.01": ("edmd", {"density": 0.01}, "finite density (Enskog), not the Boltzmann limit"),
     "edmd n=0.05": ("edmd", {"density": 0.05}, "finite density (Enskog), not the Boltzmann limit"),
-    "edmd test n->0": ("edmd0", {"tracer_model": "test"},
-                       "the n -> 0 extrapolation of edmd.dilute_limit.DESIGN (curvature in n)"),
 }
 
 # EDMD system per point (real tracers): A every particle is a tracer; B distinct tracer
@@ -89,8 +87,6 @@ LADDERS = {
                                 "B": [250_000, 1_000_000, 4_000_000, 16_000_000, 64_000_000]},
              "edmd n=0.01": {"A": [250_000, 1_000_000, 4_000_000], "B": [10_000, 40_000]},
              "edmd n=0.05": {"A": [250_000, 1_000_000], "B": [10_000, 40_000, 160_000]},
-             # budget = "direct" collisions (edmd.dilute_limit.plan_collisions spreads them)
-             "edmd test n->0": {"A": [1_000_000, 4_000_000], "B": [1_000_000, 4_000_000]},
              "reference": 16_000_000},
     # smoke run: point A only, one rung per variant
     "quick": {"dsmc exact": {"A": [40_000]}, "dsmc dt=1": {"A": [40_000]},
@@ -130,7 +126,6 @@ def _warm_up():
                                          tracer_collisions=400, max_lag=4,
                                          msd_max_collisions=4, equilibration=1.0)
         edmd_point(p, replicas=1, seed=1, workers=1, quiet=True)
-    _warm_up_test_particles()
 
 
 def _warm_up_test_particles():
@@ -141,45 +136,6 @@ def _warm_up_test_particles():
                          gas_particles=200, tracers_per_gas=1, tracer_model="test",
                          equilibration=1.0)
     edmd_point(p, replicas=1, seed=1, workers=1, quiet=True)
-
-
-def _dilute_limit_point(alpha, pt, budget, seed, rec):
-    """EDMD test particles at the two densities of edmd.dilute_limit.DESIGN, ``budget`` direct
-    collisions split by plan_collisions, each quantity extrapolated to n -> 0 by
-    extrapolate_to_zero: a summary with the keys run_one reads."""
-    from edmd.dilute_limit import DESIGN, check_box, extrapolate_to_zero, plan_collisions
-    from edmd.point import point_parameters
-    from hcs_tracer.points import edmd_point
-
-    parts = []
-    for i, (n, count) in enumerate(sorted(plan_collisions(budget).items())):
-        check_box(alpha, n, DESIGN["gas_particles"], what="edmd test n->0")
-        p = point_parameters(alpha, alpha, pt["mass_ratio"], pt["size_ratio"], density=n,
-                             tracer_collisions=count, replicas=REPLICAS,
-                             gas_particles=DESIGN["gas_particles"],
-                             tracers_per_gas=DESIGN["tracers_per_gas"], tracer_model="test")
-        parts.append(edmd_point(p, replicas=REPLICAS, seed=seed + 100 * i, workers=1,
-                                quiet=True, tracer_collisions_requested=count))
-    dens = [o["density"] for o in parts]
-
-    def zero(values, errors):
-        if any(v is None for v in values + errors):
-            return None, None
-        return extrapolate_to_zero(dens, values, errors)[:2]
-
-    ratios = [zero([o["ratios"][k] for o in parts], [o["ratios_se"][k] for o in parts])
-              for k in range(2)]
-    out = {"ratios": [r[0] for r in ratios], "ratios_se": [r[1] for r in ratios],
-           "tracer_collisions": sum(o["tracer_collisions"] for o in parts),
-           "core_seconds": sum(o["core_seconds"] for o in parts)}
-    for key in ("msd_per_collision", "temperature_ratio"):
-        out[key], out[key + "_se"] = zero([o.get(key) for o in parts],
-                                          [o.get(key + "_se") for o in parts])
-    rec["options"].update({"design": DESIGN, "per_density": [
-        {k: o.get(k) for k in ("density", "tracers", "collisions_per_tracer", "tracer_collisions",
-                               "ratios", "ratios_se", "box_length", "critical_length")}
-        for o in parts]})
-    return out
 
 
 def run_one(task):
@@ -203,8 +159,6 @@ def run_one(task):
             out = dsmc_point(alpha, alpha, pt["mass_ratio"], pt["size_ratio"],
                              tracer_collisions=budget, replicas=REPLICAS, seed=seed, workers=1,
                              quiet=True, **options)
-        elif method == "edmd0":
-            out = _dilute_limit_point(alpha, pt, budget, seed, rec)
         else:
             from edmd import EDMDParameters
             from edmd.point import default_max_lag
@@ -247,19 +201,19 @@ def run_one(task):
 def _cost(task):
     """Rough CPU seconds of a task (longest first, so the workers finish together)."""
     method = VARIANTS[task["variant"]][0]
-    per = {"dsmc": 3e-6, "edmd": 2e-5 if task["point"] == "A" else 6e-4, "edmd0": 2e-5}[method]
+    per = {"dsmc": 3e-6, "edmd": 2e-5 if task["point"] == "A" else 6e-4}[method]
     return 5 + per * task["budget"]
 
 
 def make_tasks(mode):
     lad = LADDERS[mode]
-    points = sorted({p for v in VARIANTS for p in lad.get(v, {})})
+    points = sorted({p for v in VARIANTS for p in lad[v]})
     tasks = []
     for point in points:
         tasks.append({"point": point, "variant": "dsmc exact", "budget": lad["reference"],
                       "seed": REFERENCE_SEED, "reference": True})
         for v_i, variant in enumerate(VARIANTS):
-            for r_i, b in enumerate(lad.get(variant, {}).get(point, [])):
+            for r_i, b in enumerate(lad[variant].get(point, [])):
                 # every rung its own seed: the rungs are independent estimates
                 tasks.append({"point": point, "variant": variant, "budget": b,
                               "seed": 1000 * (1 + list(POINTS).index(point)) + 10 * v_i + r_i})
@@ -345,8 +299,7 @@ def analyse(records):
 
 
 COLORS = {"dsmc exact": "k", "dsmc dt=1": "tab:orange", "dsmc dt=2": "tab:red",
-          "dsmc N_gas=100": "tab:purple", "edmd n=0.01": "tab:blue", "edmd n=0.05": "tab:cyan",
-          "edmd test n->0": "tab:green"}
+          "dsmc N_gas=100": "tab:purple", "edmd n=0.01": "tab:blue", "edmd n=0.05": "tab:cyan"}
 STYLES = {"A": ("-", "o"), "B": ("--", "s")}
 
 
@@ -475,7 +428,6 @@ def table_md(records, summary, meta):
     return "\n".join(lines)
 
 
-
 # ---------------------------------------------------------------- the EDMD n -> 0 ladder
 #
 # ``--edmd-ladder``: test-particle EDMD at one point over a grid of densities and test
@@ -488,9 +440,9 @@ EDMD_LADDER = {
              "replicas": 4, "collisions_per_tracer": 64,
              "densities": [0.001, 0.002, 0.003, 0.005, 0.01, 0.02, 0.03],
              "tracers_per_gas": [1, 4], "extra_cells": [[0.003, 8]],
-             # [n, TF, Q, replicas]: the rate at the Q of a production run (validation/
-             # table1_edmd.py aims at 250 counted collisions per test particle)
-             "q_cells": [[0.003, 4, 256, 2], [0.02, 4, 256, 2]],
+             # [n, TF, Q, replicas]: other splits of the same collisions per replica between
+             # test particles and collisions per test particle (TF Q = 256 and 512)
+             "q_cells": [[0.003, 1, 256, 2], [0.003, 2, 128, 2], [0.003, 4, 128, 2]],
              "linear_up_to": 0.02, "dsmc_reference": 16_000_000, "dsmc_replicas": 10},
     # smoke run (< 1 min after compilation): a small box, three cells
     "quick": {"alpha": ALPHA, "mass_ratio": 2.0, "size_ratio": 1.0, "gas_particles": 500,
@@ -661,6 +613,7 @@ def analyse_ladder(records, cfg):
                      and b["tracers_per_gas"] == c["tracers_per_gas"]), None)
         q_effect.append({"density": c["density"], "tracers_per_gas": c["tracers_per_gas"],
                          "q": _cell_q(c, cfg)[0], "replicas": _cell_q(c, cfg)[1],
+                         "collisions_per_replica": c["tracer_collisions"] / _cell_q(c, cfg)[1],
                          "rate": c["rate"], "s": c["s"],
                          "rate_over_ladder_q": None if base is None else c["rate"] / base["rate"]})
     out["q_effect"] = q_effect
@@ -718,6 +671,7 @@ def analyse_ladder(records, cfg):
         best_tf[n] = tf["tracers_per_gas"]
     rates["best"] = {n: max(c["rate"] for c in cells if c["density"] == n) for n in densities}
     singles, pairs = [], []
+    quad = fits.get("quadratic_all")
     for key, r in rates.items():
         for n in sorted(r):
             e = {"tracers_per_gas": best_tf[n] if key == "best" else int(key), "set": key,
@@ -737,6 +691,10 @@ def analyse_ladder(records, cfg):
                 d.update({"set": key, "tracers_per_gas": [best_tf[n] if key == "best"
                                                           else int(key) for n in (n_a, n_b)],
                           "linear_range": n_b <= cfg["linear_up_to"] + 1e-12})
+                if quad is not None:
+                    # Q = a + b n + c n^2: the line through n_a, n_b misses a by -c n_a n_b
+                    d["curvature_bias"] = -quad["curvature"] * n_a * n_b
+                    d["curvature_bias_se"] = quad["curvature_se"] * n_a * n_b
                 pairs.append(d)
     out["direct_collisions"] = direct
     out["singles"] = singles
@@ -749,18 +707,16 @@ def analyse_ladder(records, cfg):
         n_a, n_b = DESIGN["densities"]
         mine = next((p for p in pairs if p["set"] == tf_key and p["densities"] == [n_a, n_b]),
                     None)
+        same = [p for p in usable if p["set"] == tf_key]
+        if same:
+            out["best_pair_design_tf"] = min(same, key=lambda p: p["cpu_seconds"])
         if mine is not None:
             out["design"] = dict(mine, design=DESIGN,
                                  over_best=mine["cpu_seconds"] / best["cpu_seconds"])
+            if same:
+                out["design"]["over_best_design_tf"] = (
+                    mine["cpu_seconds"] / out["best_pair_design_tf"]["cpu_seconds"])
             out["design"]["is_best_within_15_percent"] = out["design"]["over_best"] <= 1.15
-    factors = [e["rate_over_ladder_q"] for e in q_effect if e["rate_over_ladder_q"]]
-    if factors:
-        # the same designs at the larger Q of q_cells: every rate times the mean measured factor
-        f = sum(factors) / len(factors)
-        out["q_factor"] = {"q": q_effect[0]["q"], "mean_rate_factor": f}
-        for key in ("best_pair", "design"):
-            if key in out:
-                out[key]["cpu_seconds_at_q_cells"] = out[key]["cpu_seconds"] / f
     return out
 
 
@@ -804,11 +760,23 @@ def ladder_md(records, summary, meta, cfg):
     lines.append("Pooled s (dof-weighted mean of s^2): " + ", ".join(
         f"{'all cells' if k == 'all' else 'TF = ' + k}: {v[0]:.3f} ± {v[1]:.3f}"
         for k, v in sp.items()) + ".")
-    for e in summary.get("q_effect", []):
-        if e["rate_over_ladder_q"] is not None:
-            lines.append(f"- n = {e['density']:g}, TF = {e['tracers_per_gas']}: Q = {e['q']} "
-                         f"gives R = {e['rate'] / 1e3:.1f} k, {e['rate_over_ladder_q']:.2f} × the "
-                         f"rate at Q = {cfg['collisions_per_tracer']}.")
+    for n in sorted({e["density"] for e in summary.get("q_effect", [])}):
+        lines.append("")
+        lines.append(f"Test particles against collisions per test particle at n = {n:g} (R per "
+                     "cell; the same counted collisions per replica, TF Q N_gas, in a column):")
+        lines.append("")
+        group = [c for c in records if c["kind"] == "edmd" and "error" not in c
+                 and c["density"] == n]
+        budgets = sorted({c["tracers_per_gas"] * _cell_q(c, cfg)[0] for c in group})
+        lines.append("| TF \\ TF Q | " + " | ".join(str(b) for b in budgets) + " |")
+        lines.append("|---|" + "---:|" * len(budgets))
+        for tf in sorted({c["tracers_per_gas"] for c in group}):
+            row = []
+            for b in budgets:
+                c = next((c for c in group if c["tracers_per_gas"] == tf
+                          and tf * _cell_q(c, cfg)[0] == b), None)
+                row.append("" if c is None else f"{c['rate'] / 1e3:.1f} k (Q = {_cell_q(c, cfg)[0]})")
+            lines.append(f"| {tf} | " + " | ".join(row) + " |")
     lines.append("")
     lines.append("Fits of c2/c1(n) (the cells of a density combined; SE = s_pooled/sqrt(N)):")
     lines.append("")
@@ -841,15 +809,22 @@ def ladder_md(records, summary, meta, cfg):
                      f"{e['bias']:+.5f} ± {e['bias_se']:.5f} | {e['bias_over_target']:+.2f} | "
                      f"{'—' if rms is None else format(rms, '.0f')} |")
     lines.append("")
+    lines.append("Pairs: the 'best' TF set takes the fastest TF at each density; curvature bias "
+                 "-c n_a n_b from the quadratic fit (c ± SE), the error of the line if c is real.")
+    lines.append("")
     lines.append("| pair (n_a, n_b) | TF | R_b/R_a | F (µs) | N_a, N_b | CPU s to SE | "
-                 "n_b in the linear range |")
-    lines.append("|---|---|---:|---:|---|---:|---|")
+                 "curvature bias | n_b in the linear range |")
+    lines.append("|---|---|---:|---:|---|---:|---|---|")
     for p in sorted(summary["pairs"], key=lambda p: p["cpu_seconds"]):
+        if p["set"] == "best" and all(str(t) == str(p["tracers_per_gas"][0])
+                                      for t in p["tracers_per_gas"]):
+            continue          # the same as that TF's row
+        cb = (f"{p['curvature_bias']:+.5f} ± {p['curvature_bias_se']:.5f}"
+              if "curvature_bias" in p else "—")
         lines.append(f"| ({p['densities'][0]:g}, {p['densities'][1]:g}) | "
-                     f"{'/'.join(str(t) for t in p['tracers_per_gas'])}"
-                     f"{' (best)' if p['set'] == 'best' else ''} | {p['rate_ratio']:.2f} | "
+                     f"{'/'.join(str(t) for t in p['tracers_per_gas'])} | {p['rate_ratio']:.2f} | "
                      f"{p['F'] * 1e6:.2f} | {p['collisions'][0]:.3g}, {p['collisions'][1]:.3g} | "
-                     f"{p['cpu_seconds']:.0f} | {'yes' if p['linear_range'] else 'no'} |")
+                     f"{p['cpu_seconds']:.0f} | {cb} | {'yes' if p['linear_range'] else 'no'} |")
     lines.append("")
     if "best_pair" in summary:
         b = summary["best_pair"]
@@ -861,12 +836,12 @@ def ladder_md(records, summary, meta, cfg):
         lines.append(f"edmd.dilute_limit.DESIGN {d['design']}: {d['cpu_seconds']:.0f} CPU s, "
                      f"{d['over_best']:.2f} × the cheapest pair "
                      f"({'within' if d['is_best_within_15_percent'] else 'beyond'} 15 %).")
-    if "q_factor" in summary:
-        qf = summary["q_factor"]
-        lines.append(f"At Q = {qf['q']} counted collisions per tracer (rates × "
-                     f"{qf['mean_rate_factor']:.2f}, the mean measured factor): "
-                     + "; ".join(f"{k.replace('_', ' ')} {summary[k]['cpu_seconds_at_q_cells']:.0f}"
-                                 " CPU s" for k in ("design", "best_pair") if k in summary) + ".")
+        if "best_pair_design_tf" in summary:
+            b = summary["best_pair_design_tf"]
+            lines.append(f"Cheapest pair at DESIGN's TF: ({b['densities'][0]:g}, "
+                         f"{b['densities'][1]:g}), {b['cpu_seconds']:.0f} CPU s; DESIGN "
+                         f"{d['over_best_design_tf']:.2f} × that.")
+
     return "\n".join(lines + [""] + summary["errors"])
 
 
@@ -1015,7 +990,7 @@ def main(argv=None):
                     help="worker processes running rungs side by side (each rung uses one core)")
     ap.add_argument("--output-prefix", default=None,
                     help="write <prefix>.json/.md/.png (default benchmarks/results/"
-                         "speed_accuracy, or speed_accuracy_edmd_ladder with --edmd-ladder)")
+                         "speed_accuracy, or speed_accuracy_edmd_ladder for the ladder)")
     ap.add_argument("--extend", metavar="PATH",
                     help="load the runs of an earlier JSON of the same mode and run only the rungs "
                          "it lacks (same seeds), then report on all of them")
@@ -1023,14 +998,14 @@ def main(argv=None):
                     help="re-analyse and re-plot the runs of an earlier JSON (no simulation)")
     args = ap.parse_args(argv)
     ladder = args.edmd_ladder
-    prefix = args.output_prefix or os.path.join(
-        RESULTS, "speed_accuracy_edmd_ladder" if ladder else "speed_accuracy")
     if args.from_json:
         with open(args.from_json) as f:
             old = json.load(f)
-        if old["meta"]["mode"].startswith("edmd-ladder"):
-            return report_ladder(old["meta"], old["runs"], prefix)
-        return report(old["meta"], old["runs"], prefix)
+        ladder = old["meta"]["mode"].startswith("edmd-ladder")
+    prefix = args.output_prefix or os.path.join(
+        RESULTS, "speed_accuracy_edmd_ladder" if ladder else "speed_accuracy")
+    if args.from_json:
+        return (report_ladder if ladder else report)(old["meta"], old["runs"], prefix)
     size = "quick" if args.quick else "full"
     mode = f"edmd-ladder {size}" if ladder else size
     command = ("python benchmarks/speed_accuracy.py" + (" --edmd-ladder" if ladder else "")

@@ -34,11 +34,16 @@ import numpy as np
 __all__ = ["DESIGN", "extrapolate_to_zero", "extrapolation_weights", "collision_shares",
            "cost_factor", "check_box", "plan_collisions"]
 
-# The two densities (n sigma^3), the test particles per gas sphere and the measured ratio
-# R(n_b)/R(n_a) of counted tracer collisions per CPU second (alpha = alpha0 = 0.8,
-# m0/m = 2, 4000 gas spheres, 16000 test particles, about 250 counted collisions each:
-# 87 k at n = 0.003 and 227 k at n = 0.02 per CPU second on the 2-core host;
-# benchmarks/speed_accuracy.py --edmd-ladder measures it again).
+# The two densities (n sigma^3), the test particles per gas sphere and the ratio
+# R(n_b)/R(n_a) of counted tracer collisions per CPU second, measured at alpha = alpha0 = 0.8,
+# m0/m = 2 with 4000 gas spheres and 16000 test particles of 250 counted collisions each:
+# 87 k at n = 0.003 and 227 k at n = 0.02 per CPU second (quiet 2-core host).  The ladder of
+# benchmarks/speed_accuracy.py --edmd-ladder (n = 0.001 ... 0.03, 1-8 test particles per gas
+# sphere, 64 counted collisions each; benchmarks/results/speed_accuracy_edmd_ladder.md)
+# finds this pair within 10 % of the cheapest pair with n_b <= 0.02 at 4 per gas sphere
+# (0.005, 0.02), c2/c1 linear in n over [0, 0.02] (chi^2 5.4 for 4 dof; n -> 0 within 0.8 SE
+# of DSMC), and R(0.02)/R(0.003) = 3.4 there; 3.4 instead of 2.6 moves the split by 14 % and
+# its CPU time by 0.1 %.
 DESIGN = {"densities": (0.003, 0.02), "tracers_per_gas": 4.0, "rate_ratio": 2.6,
           "gas_particles": 4000}
 
