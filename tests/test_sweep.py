@@ -393,3 +393,56 @@ def test_a_task_held_by_another_process_is_waited_for_then_run(tmp_path):
     assert proc.returncode == 0, err
     assert "waiting for 1 task(s) that another process is running" in err
     assert _run_now(out) == 4 and held.exists()
+
+
+def write_points_config(directory, points, name="listed", **overrides):
+    """A sweep file with a [[points]] list instead of a [grid]."""
+    options = {"method": "dsmc"} | OPTIONS | overrides
+    lines = [f"{k} = {_toml(v)}" for k, v in options.items() if v is not None]
+    for p in points:
+        lines.append("[[points]]")
+        lines += [f"{k} = {_toml(v)}" for k, v in p.items()]
+    path = directory / f"{name}.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_listed_points_equal_hcs_tracer_dsmc_with_their_own_options(tmp_path, capsys):
+    # two points that are no Cartesian product: each sets its own alpha and budget
+    points = [{"alpha": 0.8}, {"name": "second", "alpha": 0.9, "tracer_collisions": 80000,
+                               "seed": 5}]
+    config = write_points_config(tmp_path, points)
+    summaries = run_json(capsys, ["sweep", str(config), "--workers", "1", "--quiet", "--json"])
+    store = tmp_path / "listed.sweep"
+    assert sorted(p.name for p in store.iterdir()) == ["alpha=0.8", "second", "summary.csv",
+                                                       "summary.json"]
+    for p, s in zip(points, summaries):
+        own = OPTIONS | {k: v for k, v in p.items() if k != "name"}
+        argv = [f"--{k.replace('_', '-')}={v}" for k, v in own.items()]
+        ref = run_json(capsys, ["dsmc", *argv, "--quiet", "--json", "--workers", "1"])
+        assert not_timing(s) == not_timing(ref)
+    header = (store / "summary.csv").read_text().splitlines()[0].split(",")
+    assert "alpha" in header and "tracer_collisions" in header and "seed" in header
+
+
+@pytest.mark.parametrize("points, extra, word", [
+    ([{"alpha": 0.8}, {"alpha": 0.8}], {}, "share the name"),
+    ([{"alpha": 0.8, "colisions": 3}], {}, "points.colisions"),
+    ([{"alpha": 1.5}], {}, "alpha"),
+    ([{"alpha": 0.8, "max_lag": 8.5}], {}, "points[0].max_lag"),
+    ([{"mass_ratio": 2.0}], {}, "alpha"),                       # required in every point
+    ([{"alpha": 0.8, "name": "../up"}], {}, "points[0].name"),
+])
+def test_listed_points_errors_exit_2_naming_the_key(points, extra, word, tmp_path, capsys):
+    config = write_points_config(tmp_path, points, **extra)
+    assert main(["sweep", str(config), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert word in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "listed.sweep").exists()
+
+
+def test_grid_and_points_together_are_refused(tmp_path, capsys):
+    config = write_points_config(tmp_path, [{"alpha": 0.8}])
+    config.write_text(config.read_text() + "[grid]\nmass_ratio = [1.0]\n")
+    assert main(["sweep", str(config), "--quiet"]) == 2
+    assert "not both" in capsys.readouterr().err

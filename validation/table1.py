@@ -93,7 +93,10 @@ def main(argv=None):
                "msd_per_collision_se": out["msd_per_collision_se"],
                # false: sum_{k<=K} c_k is cut short by K (a lower bound), see docs/analysis.md
                "msd_per_collision_converged": out["msd_per_collision_converged"],
-               "temperature_ratio": out["temperature_ratio"], "a2": out["a2"],
+               "temperature_ratio": out["temperature_ratio"],
+               "temperature_ratio_se": out["temperature_ratio_se"],
+               "mean_persistence_ratio": out["mean_persistence_ratio"],
+               "mean_persistence_ratio_se": out["mean_persistence_ratio_se"], "a2": out["a2"],
                "tracer_collisions": out["tracer_collisions"], "replicas": out["replicas"],
                "tracers": out["parameters"]["tracers"], "max_lag": out["parameters"]["max_lag"],
                "wall_seconds": time.perf_counter() - t0,
@@ -140,7 +143,8 @@ def main(argv=None):
     write_table_files(
         args.out, f"table1{suffix}", text, records,
         ("omega_paper", "omega_theory", "msd_per_collision", "msd_per_collision_se",
-         "temperature_ratio", "a2", "tracer_collisions", "replicas", "wall_seconds"),
+         "temperature_ratio", "temperature_ratio_se", "mean_persistence_ratio",
+         "mean_persistence_ratio_se", "a2", "tracer_collisions", "replicas", "wall_seconds"),
         {"records": records, "wall_seconds": wall, "load_average_start": load,
          "collisions_per_row": coll, "replicas": reps, "gas_particles": n_gas})
     print(text)

@@ -1,9 +1,11 @@
 """Many parameter points, replica by replica, resumable: what ``hcs-tracer sweep`` runs.
 
 A sweep is a TOML file (:func:`load_config`): the simulator (``method``), a
-``[grid]`` of lists whose Cartesian product are the points, scalars for every
-other option of ``hcs-tracer dsmc|edmd`` (same names with ``_``, same
-defaults, same checks) and the result ``store`` (a directory).
+``[grid]`` of lists whose Cartesian product are the points or a list of
+``[[points]]`` tables (each point's own options, for points that are no
+product, e.g. the rows of a table), scalars for every other option of
+``hcs-tracer dsmc|edmd`` (same names with ``_``, same defaults, same checks;
+a point's own value replaces the scalar) and the result ``store`` (a directory).
 
 Each *task* is one replica of one point, run by the same picklable replica
 task and with the same replica seed as ``hcs-tracer dsmc|edmd`` at that point
@@ -66,7 +68,7 @@ from .store import FORMAT, DamagedFile, RunFile, seal, verify
 __all__ = ["Sweep", "SweepPoint", "load_config", "run_sweep", "CSV_RATIOS"]
 
 METHODS = ("dsmc", "edmd")
-SWEEP_KEYS = ("method", "grid", "store")
+SWEEP_KEYS = ("method", "grid", "points", "store")
 # Options of hcs-tracer dsmc|edmd that are not a property of a point: how one
 # command runs and reports (set on the sweep's own command line or meaningless
 # here), and EDMD's per-run files of replica 0 (a sweep keeps only records).
@@ -189,10 +191,11 @@ def load_config(path, *, quiet: bool = True) -> Sweep:
     grid = cfg.get("grid", {})
     if not isinstance(grid, dict):
         raise UsageError(f"{path}: grid must be a table ([grid]) of lists")
+    listed = _listed_points(path, cfg, grid)
     scalars = {k: v for k, v in cfg.items() if k not in SWEEP_KEYS}
-    for key in list(scalars) + list(grid):
+    for key in list(scalars) + list(grid) + [k for p in listed for k in p if k != "name"]:
         if key not in actions:
-            where = "grid." if key in grid else ""
+            where = "grid." if key in grid else ("points." if key not in scalars else "")
             raise UsageError(f"{path}: unknown key {where}{key} for method {method!r} "
                              f"(known: {', '.join(sorted(actions))})")
         if key in grid and key in scalars:
@@ -205,9 +208,16 @@ def load_config(path, *, quiet: bool = True) -> Sweep:
             raise UsageError(f"{path}: grid.{key} lists a value twice: {values!r}")
     for key, value in scalars.items():
         scalars[key] = _coerce_or_raise(path, key, value, actions[key])
+    for i, point in enumerate(listed):
+        for key in point:
+            if key != "name":
+                point[key] = _coerce_or_raise(path, f"points[{i}].{key}", point[key],
+                                              actions[key])
     for key, action in actions.items():
-        if action.required and key not in grid and key not in scalars:
-            raise UsageError(f"{path}: {key} is required (in [grid] or as a scalar)")
+        if action.required and key not in grid and key not in scalars and \
+                not (listed and all(key in p for p in listed)):
+            raise UsageError(f"{path}: {key} is required (in [grid], in every [[points]] "
+                             "or as a scalar)")
     store = cfg.get("store", f"{path.stem}.sweep")
     if not isinstance(store, str) or not store:
         raise UsageError(f"{path}: store must be a directory name; got {store!r}")
@@ -216,14 +226,21 @@ def load_config(path, *, quiet: bool = True) -> Sweep:
     defaults = {dest: a.default for dest, a in actions.items()}
     defaults.update({k: None for k in NOT_POINT_OPTIONS if k != "help"})
     sweep = Sweep(config=path, method=method, store=store, grid_keys=list(grid))
-    size = 1
-    for values in grid.values():
-        size *= len(values)
-    with _checking(size, quiet, f"checking {path.name}", " points") as bar:
-        for combo in itertools.product(*grid.values()):
-            point_grid = dict(zip(grid, combo))
+    if listed:
+        sweep.grid_keys = sorted({k for p in listed for k in p if k != "name"})
+        named = [(p.get("name") or _point_name({k: v for k, v in p.items() if k != "name"}),
+                  {k: v for k, v in p.items() if k != "name"}) for p in listed]
+        names = [n for n, _ in named]
+        if len(set(names)) != len(names):
+            twice = sorted({n for n in names if names.count(n) > 1})
+            raise UsageError(f"{path}: two [[points]] share the name {twice[0]!r} (give each "
+                             "point other options or its own name)")
+    else:
+        named = [(_point_name(dict(zip(grid, combo))), dict(zip(grid, combo)))
+                 for combo in itertools.product(*grid.values())]
+    with _checking(len(named), quiet, f"checking {path.name}", " points") as bar:
+        for name, point_grid in named:
             args = argparse.Namespace(**(defaults | scalars | point_grid))
-            name = ",".join(f"{k}={_grid_label(v)}" for k, v in point_grid.items()) or "point"
             try:
                 sweep.points.append(_build_point(method, module, args, name, point_grid))
             except ValueError as exc:
@@ -232,6 +249,32 @@ def load_config(path, *, quiet: bool = True) -> Sweep:
                     from None
             bar.update(1)
     return sweep
+
+
+def _point_name(values: dict) -> str:
+    """A point's record directory: its own option values, ``key=value`` joined by commas."""
+    return ",".join(f"{k}={_grid_label(v)}" for k, v in values.items()) or "point"
+
+
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._=,+-]*")
+
+
+def _listed_points(path, cfg, grid) -> list[dict]:
+    """The ``[[points]]`` tables of a sweep file (copies), checked for shape; [] without."""
+    listed = cfg.get("points")
+    if listed is None:
+        return []
+    if grid:
+        raise UsageError(f"{path}: give [grid] or [[points]], not both")
+    if not isinstance(listed, list) or not listed or not all(isinstance(p, dict)
+                                                             for p in listed):
+        raise UsageError(f"{path}: points must be a non-empty list of tables ([[points]])")
+    for i, p in enumerate(listed):
+        name = p.get("name")
+        if name is not None and not (isinstance(name, str) and _NAME.fullmatch(name)):
+            raise UsageError(f"{path}: points[{i}].name must be a directory name (letters, "
+                             f"digits, ._=,+-); got {name!r}")
+    return [dict(p) for p in listed]
 
 
 def _coerce_or_raise(path, key, value, action):
@@ -531,7 +574,8 @@ def write_summaries(sweep: Sweep, summaries: dict) -> None:
     with written_atomically(sweep.store / "summary.csv") as tmp:
         with open(tmp, "w", newline="") as fh:
             if rows:
-                w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+                # listed points may set different options: one column per option of any point
+                w = csv.DictWriter(fh, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))
                 w.writeheader()
                 w.writerows(rows)
 
