@@ -37,6 +37,7 @@ validate: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
 	$(BIN)/python validation/table1.py --quick
 	$(BIN)/python validation/table1_disks.py --quick
+	$(BIN)/python validation/table1_edmd.py --quick --quiet
 	$(BIN)/python validation/paper_figures.py --quick --quiet
 	$(BIN)/python validation/msd_all_time.py --quick
 	$(BIN)/python validation/failure_map.py --quick
