@@ -42,6 +42,7 @@ import numpy as np
 
 import theory
 from analysis import ReplicaEnsemble
+from edmd.dilute_limit import extrapolate_to_zero
 from edmd.point import STABLE_BOX_FRACTION, particles_for_box_fraction
 from hcs_tracer import __version__
 from hcs_tracer.cmd_compare import z_score
@@ -150,23 +151,6 @@ def ensemble_values(accumulators):
     out["msd_per_collision"] = (float(m), float(m_se))
     out["tracer_collisions"] = int(sum(a.n_collisions for a in accumulators))
     return out
-
-
-def extrapolate_to_zero(densities, values, errors):
-    """Weighted least squares y = a + b n; returns (a, se(a), b, se(b)).
-
-    With one density returns the value itself (no extrapolation, b = NaN).
-    """
-    n = np.asarray(densities, dtype=float)
-    y = np.asarray(values, dtype=float)
-    se = np.asarray(errors, dtype=float)
-    if n.size == 1:
-        return float(y[0]), float(se[0]), math.nan, math.nan
-    w = 1.0 / np.maximum(se, 1e-300) ** 2
-    a_mat = np.stack([np.ones_like(n), n], axis=1)
-    cov = np.linalg.inv(a_mat.T @ (w[:, None] * a_mat))
-    a, b = cov @ (a_mat.T @ (w * y))
-    return float(a), float(math.sqrt(cov[0, 0])), float(b), float(math.sqrt(cov[1, 1]))
 
 
 def theory_values(case, max_lag):

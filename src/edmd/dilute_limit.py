@@ -48,7 +48,7 @@ def extrapolate_to_zero(densities, values, errors):
 
     Two densities: the line through both points (the weights of the module docstring).
     One density: (Q, SE, nan, nan), no extrapolation.  Raises ValueError for densities that
-    repeat, are not positive or finite, or errors that are not positive.
+    repeat or are not positive and finite, or (several densities) errors that are not positive.
     """
     n = np.asarray(densities, dtype=float)
     y = np.asarray(values, dtype=float)
@@ -59,10 +59,10 @@ def extrapolate_to_zero(densities, values, errors):
         raise ValueError(f"densities must be positive and finite; got {n.tolist()}")
     if len(set(n.tolist())) != n.size:
         raise ValueError(f"densities repeat: {n.tolist()}; a line needs distinct densities")
-    if not np.all(se > 0):
-        raise ValueError(f"standard errors must be positive; got {se.tolist()}")
     if n.size == 1:
         return float(y[0]), float(se[0]), math.nan, math.nan
+    if not np.all(se > 0):
+        raise ValueError(f"standard errors must be positive; got {se.tolist()}")
     w = 1.0 / se ** 2
     design = np.stack([np.ones_like(n), n], axis=1)
     cov = np.linalg.inv(design.T @ (w[:, None] * design))
