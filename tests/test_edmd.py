@@ -852,6 +852,26 @@ def test_test_particle_takes_the_binary_rule_and_the_gas_does_not_feel_it():
     assert sim.tracer_overlaps()[:2] == (0, 0)
 
 
+def test_a_test_particle_meets_the_next_image_of_the_sphere_it_passed_through():
+    # Head-on along x: the tracer (m0 = 2, sigma0 = 1/2, alpha0 = 0.7, speed 1) meets the
+    # resting sphere at x = 6 at t1 = 2.25, keeps 1 - 1.7/3 of its speed (the sphere does
+    # not recoil), passes through it and, after L = 12 more, meets its periodic image at
+    # t2 = t1 + 12/(1 - 1.7/3): the same sphere, unchanged, but another contact.
+    L = 12.0
+    gas_pos = np.array([[6.0, 6.0, 6.0], [1.0, 1.0, 1.0]])
+    gas_vel = np.zeros((2, 3))
+    sim = _test_particle_run(gas_pos, gas_vel, np.array([[3.0, 6.0, 6.0]]),
+                             np.array([[1.0, 0.0, 0.0]]), L)
+    tracer, time, position, v_pre, v_post = _rows_of(sim, md_time=40.0)
+    keep = 1.0 - 1.7 / 3.0
+    t1 = 2.25
+    t2 = t1 + L / keep
+    assert tracer.tolist() == [0, 0]
+    np.testing.assert_allclose(time, [t1, t2], rtol=1e-12)
+    np.testing.assert_allclose(v_post[:, 0], [keep, keep ** 2], rtol=1e-12)
+    assert sim.tracer_overlaps()[1] == 0
+
+
 def test_a_gas_collision_that_turns_a_sphere_into_a_tracer_is_seen_at_once():
     # Gas sphere A hits B head-on along y at t = 3 (elastic, equal masses: B leaves at
     # speed 1 along +y); B then meets the slow tracer at y = 10 at t = 7.25/0.999.  The
@@ -895,8 +915,9 @@ def test_a_gas_sphere_crossing_into_a_tracers_neighbourhood_is_tested_against_it
 def _reference_test_particles(x, v, xt, vt, L, alpha0, m0, r0, n_events):
     """Brute force: every gas pair and every tracer-gas pair over all images, the earliest
     first; elastic equal gas spheres; a tracer collides only from outside (a gas pair at
-    round-off overlap collides at once) and not again with the sphere of its last collision
-    until that sphere collides.  Returns the events."""
+    round-off overlap collides at once) and not again at the contact it has just left with
+    the sphere of its last collision (a later contact with another image is a collision).
+    Returns the events."""
     shifts = L * np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1)
                            for k in (-1, 0, 1)])
     ng, nt = len(x), len(xt)
@@ -929,7 +950,8 @@ def _reference_test_particles(x, v, xt, vt, L, alpha0, m0, r0, n_events):
                 d -= L * np.rint(d / L) + shift
                 tau = earliest(d, v - vt[k], 0.5 + r0, 0.0)
                 j0, c0 = excl[k]
-                if j0 >= 0 and count[j0] == c0:
+                s0 = 0.5 + r0
+                if j0 >= 0 and count[j0] == c0 and d[j0] @ d[j0] - s0 * s0 < 1e-6 * s0 * s0:
                     tau[j0] = np.inf
                 j = int(np.argmin(tau))
                 if tau[j] < best:

@@ -56,9 +56,13 @@ Invariants, for every test particle k, with the paths as they are now:
   real event of k, so a stale event is never too late.
 - (contact from outside) a test particle collides with a gas sphere only from
   outside: a pair at or inside contact (|d|^2 <= s^2) is no hit, and the sphere
-  of the last collision (``TIE[k, X_PARTNER]`` with its count ``X_PCOUNT``) is
-  skipped until it changes path (the pair sits at contact, up to round-off, just
-  after their collision).  After a collision with m/(m+m0)(1+alpha0) < 1 the pair
+  of the last collision (``TIE[k, X_PARTNER]`` with its count ``X_PCOUNT``) is no
+  hit while the pair is within ``LAST_CONTACT`` of contact (it sits at contact, up
+  to round-off, just after their collision).  Only that contact is skipped: the
+  relative line of the pair leaves it and, in the periodic box, may meet another
+  image of the same sphere before either collides again (at n sigma^3 = 0.003 the
+  box of 4000 spheres is 110 sigma, the relative free path about as long), which
+  is a collision like any other.  After a collision with m/(m+m0)(1+alpha0) < 1 the pair
   still approaches (the gas sphere does not recoil): the test particle passes
   through that sphere on a straight relative line, which cannot bring them into
   contact again.  A test particle squeezed between two gas spheres so passes
@@ -71,6 +75,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+# |d|^2 - s^2 below which a test particle and the sphere of its last collision (unchanged
+# since) are still at that collision's contact: 2e-6 s^2, |d| within 1e-6 s of contact, the
+# round-off margin of the overlap check of the collision itself (``_loop``)
+LAST_CONTACT = 2e-6
 
 from ._cells import exit_time
 from ._jit import inline, kernel
@@ -248,18 +257,21 @@ def initialise_events(P, kind, count, IE, TE, head, nxt, m, L, w, t,
 
 # ------------------------------------------------------------ test particles
 @inline
-def tracer_pair_time(d0, d1, d2, u0, u1, u2, s):
+def tracer_pair_time(d0, d1, d2, u0, u1, u2, s, last):
     """Time to contact of a test particle and a gas sphere from outside (inf if none).
 
     d: separation (other minus self), u: relative velocity (other minus self), s: the
-    contact distance.  Branch-free like ``scan_block``; a pair at or inside contact (the
-    particle in the sphere, or leaving it) is no hit.
+    contact distance; ``last``: the sphere is the one of the particle's last collision,
+    unchanged since.  Branch-free like ``scan_block``; a pair at or inside contact (the
+    particle in the sphere, or leaving it) is no hit, and for ``last`` a pair within
+    :data:`LAST_CONTACT` of contact is none either: the contact just resolved, at round-off
+    distance (a later contact of the pair, with another periodic image, is a hit).
     """
     b = d0 * u0 + d1 * u1 + d2 * u2
     q = d0 * d0 + d1 * d1 + d2 * d2 - s * s
     u2s = u0 * u0 + u1 * u1 + u2 * u2
     disc = b * b - u2s * q
-    hit = (b < 0.0) & (disc > 0.0) & (q > 0.0)
+    hit = (b < 0.0) & (disc > 0.0) & (q > (LAST_CONTACT * s * s if last else 0.0))
     tau = q / (-b + math.sqrt(disc if disc > 0.0 else 0.0))
     return tau if hit else np.inf
 
@@ -286,14 +298,13 @@ def scan_gas_block(k, t, TP, TIE, P, count, head, nxt, m, L, lo0, hi0, lo1, hi1,
                 nz, sz = _image(cz + dz, m, L)
                 j = head[base + nz]
                 while j >= 0:
-                    if not (j == xp and count[j] == xc):
-                        xj0, xj1, xj2, vj0, vj1, vj2 = _moved(P, j, t)
-                        tau = tracer_pair_time(xj0 + sx - xk0, xj1 + sy - xk1, xj2 + sz - xk2,
-                                               vj0 - vk0, vj1 - vk1, vj2 - vk2,
-                                               rk + P[j, P_R])
-                        better = tau < tmin
-                        tmin = tau if better else tmin
-                        pmin = j if better else pmin
+                    xj0, xj1, xj2, vj0, vj1, vj2 = _moved(P, j, t)
+                    tau = tracer_pair_time(xj0 + sx - xk0, xj1 + sy - xk1, xj2 + sz - xk2,
+                                           vj0 - vk0, vj1 - vk1, vj2 - vk2, rk + P[j, P_R],
+                                           j == xp and count[j] == xc)
+                    better = tau < tmin
+                    tmin = tau if better else tmin
+                    pmin = j if better else pmin
                     j = nxt[j]
     return tmin, pmin
 
@@ -349,9 +360,10 @@ def retest_tracers(j, t, P, IE, count, lo0, hi0, lo1, hi1, lo2, hi2, TP, TIE, TT
                     tested += 1
                     xk0, xk1, xk2, vk0, vk1, vk2 = _moved(TP, k, t)
                     tau = tracer_pair_time(xk0 + sx - xj0, xk1 + sy - xj1, xk2 + sz - xj2,
-                                           vk0 - vj0, vk1 - vj1, vk2 - vj2, rj + TP[k, P_R])
+                                           vk0 - vj0, vk1 - vj1, vk2 - vj2, rj + TP[k, P_R],
+                                           TIE[k, X_PARTNER] == j and TIE[k, X_PCOUNT] == cj)
                     # k's event row only for a hit (a few per cent of the candidates)
-                    if tau < np.inf and not (TIE[k, X_PARTNER] == j and TIE[k, X_PCOUNT] == cj):
+                    if tau < np.inf:
                         tc = t + tau
                         if tc < TTE[k, T_BEST]:
                             TTE[k, T_BEST] = tc
