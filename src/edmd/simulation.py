@@ -47,7 +47,7 @@ from ._loop import run_events, run_events_arguments
 from ._placement import outside_spheres, random_sequential_insertion
 from ._predict import initialise_events, initialise_tracer_events
 from ._queue import cq_ring_slots, next_event_time
-from .parameters import (SQRT_PI, EDMDParameters, _buffer_rows, _check_int,
+from .parameters import (SQRT_PI, TRACER_MODELS, EDMDParameters, _buffer_rows, _check_int,
                          time_run_collisions)
 
 __all__ = ["EDMDState", "EDMDSimulation", "simulate", "expected_collisions", "compile_kernels",
@@ -1059,17 +1059,19 @@ def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
     return out
 
 
-def compile_kernels() -> float:
-    """Compile (or load from Numba's on-disk cache) the kernels of a run, by a tiny run of
-    distinct tracers; returns the seconds it took.  Worker processes forked afterwards
-    inherit the compiled kernels."""
+def compile_kernels(tracer_models=TRACER_MODELS) -> float:
+    """Compile (or load from Numba's on-disk cache) the kernels of runs with these tracer
+    models (the event loop is compiled once per model: the gas alone, whose spheres may be
+    tracers, and the gas with test particles), by a tiny run of each; returns the seconds it
+    took.  Worker processes forked afterwards inherit the compiled kernels."""
+    unknown = sorted(set(tracer_models) - set(TRACER_MODELS))
+    if unknown:
+        raise ValueError(f"tracer models {unknown}: known are {', '.join(TRACER_MODELS)}")
     t0 = _time.perf_counter()
-    p = EDMDParameters(alpha=0.9, alpha0=0.8, mass_ratio=2.0, gas_particles=58, tracers=6,
-                       tracer_model="real", density=0.05, tracer_collisions=64,
-                       equilibration=1.0, max_lag=2,
-                       msd_max_collisions=2)
-    simulate(p, seed=0)
-    simulate(EDMDParameters(alpha=0.9, alpha0=0.8, mass_ratio=2.0, gas_particles=64, tracers=16,
-                            density=0.05, tracer_collisions=64, equilibration=1.0, max_lag=2,
-                            msd_max_collisions=2), seed=0)
+    tiny = dict(alpha=0.9, alpha0=0.8, mass_ratio=2.0, density=0.05, tracer_collisions=64,
+                equilibration=1.0, max_lag=2, msd_max_collisions=2)
+    if "real" in tracer_models:
+        simulate(EDMDParameters(gas_particles=58, tracers=6, tracer_model="real", **tiny), seed=0)
+    if "test" in tracer_models:
+        simulate(EDMDParameters(gas_particles=64, tracers=16, tracer_model="test", **tiny), seed=0)
     return _time.perf_counter() - t0

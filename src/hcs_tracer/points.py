@@ -36,16 +36,17 @@ __all__ = ["dsmc_point", "edmd_point", "dsmc_task", "edmd_task", "summarise_poin
 
 # How long compiling a method's kernels takes with an empty Numba cache (measured on the
 # project's 2-core host, an empty cache: DSMC 14 s; EDMD 265 s of CPU for both of its loops,
-# the gas with real tracers and the gas with test particles; each including the analysis
-# kernels; loading them from the cache takes 0.3-0.5 s).
-COMPILE_TIME = {"dsmc": "about 15 s", "edmd": "about 4-5 min"}
+# the gas with real tracers and the gas with test particles, of which a run compiles the one
+# it uses; each including the analysis kernels; loading them from the cache takes 0.3-0.5 s).
+COMPILE_TIME = {"dsmc": "about 15 s", "edmd": "2-5 min"}
 COMPILE_NOTICE_SECONDS = 3.0
 
 
-def compile_kernels(method: str, *, quiet: bool = False) -> float:
+def compile_kernels(method: str, *, quiet: bool = False, **which) -> float:
     """Compile (or load from Numba's on-disk cache) the kernels of ``method`` ("dsmc" or
     "edmd") in this process, so that workers forked afterwards inherit them and the progress
-    bar starts with the simulation.  Unless ``quiet``, a line on stderr says so when it takes
+    bar starts with the simulation; ``which``: the method's own choice of kernels (EDMD:
+    ``tracer_models``, only the event loops those runs use).  Unless ``quiet``, a line on stderr says so when it takes
     more than :data:`COMPILE_NOTICE_SECONDS` (a compilation, not a cache load: 0.3-0.5 s on a
     quiet host, up to 2 s on a busy one).  Returns the seconds taken."""
     module = importlib.import_module(method)
@@ -60,7 +61,7 @@ def compile_kernels(method: str, *, quiet: bool = False) -> float:
     if timer is not None:
         timer.start()
     try:
-        seconds = module.compile_kernels()
+        seconds = module.compile_kernels(**which)
     finally:
         if timer is not None:
             timer.cancel()
@@ -182,7 +183,7 @@ def edmd_point(params, replicas: int = 10, seed: int = 1, *, workers=None, quiet
     files = {key: task_options[key] for key in EDMD_FILES if task_options.get(key)}
     temps = {key: temporary_path(path) for key, path in files.items()}
     task, total = edmd_task(params, replicas, **(task_options | temps))
-    compile_kernels("edmd", quiet=quiet)
+    compile_kernels("edmd", quiet=quiet, tracer_models=(params.tracer_model,))
     t0 = _time.perf_counter()
     try:
         with replica_store(output, method="edmd", parameters=params.to_dict(), seed=seed,

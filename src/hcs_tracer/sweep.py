@@ -650,7 +650,10 @@ def run_sweep(sweep: Sweep, *, workers=None, client=None, quiet=False, command="
     if client is not None:
         run_tasks_dask(client, jobs, desc=desc, quiet=quiet, on_result=on_result, claim=claims)
     elif jobs:
-        compile_kernels(sweep.method, quiet=quiet)
+        which = {}
+        if sweep.method == "edmd":
+            which["tracer_models"] = tuple(sorted({p.params.tracer_model for p in owners}))
+        compile_kernels(sweep.method, quiet=quiet, **which)
         run_tasks(jobs, workers=workers, desc=desc, quiet=quiet, on_result=on_result,
                   units=[p.units_per_replica for p in owners], claim=claims, unit=UNIT)
     return {"tasks": sum(p.replicas for p in sweep.points), "computed": computed[0],
