@@ -851,20 +851,34 @@ def plot_ladder(records, summary, cfg, path, note):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    cells = [r for r in records if r["kind"] == "edmd" and "error" not in r]
-    tfs = sorted({c["tracers_per_gas"] for c in cells})
-    colors = dict(zip(tfs, ["tab:blue", "tab:orange", "tab:green", "tab:red"]))
+    every = [r for r in records if r["kind"] == "edmd" and "error" not in r]
+    main_q = (cfg["collisions_per_tracer"], cfg["replicas"])
+    cells = [c for c in every if _cell_q(c, cfg) == main_q]
+    tfs = sorted({c["tracers_per_gas"] for c in every})
+    colors = dict(zip(tfs, ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"]))
     fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(16, 5.2))
+    for c in every:
+        if _cell_q(c, cfg) != main_q:
+            ax1.plot([c["density"] * 1.03], [c["rate"]], "D", mfc="none", ms=7,
+                     color=colors[c["tracers_per_gas"]])
+            ax1.annotate(f" TF {c['tracers_per_gas']}, Q {_cell_q(c, cfg)[0]}",
+                         (c["density"] * 1.03, c["rate"]), fontsize=6)
+            ax2.errorbar([c["density"] * 1.06], [c["c2/c1"]], yerr=[c["c2/c1_se"]], fmt="D",
+                         mfc="none", ms=4, capsize=2, color=colors[c["tracers_per_gas"]])
     for tf in tfs:
         cs = sorted([c for c in cells if c["tracers_per_gas"] == tf], key=lambda c: c["density"])
+        if not cs:
+            continue
         n = np.array([c["density"] for c in cs])
-        ax1.plot(n, [c["rate"] for c in cs], "o-", color=colors[tf], label=f"TF = {tf}")
+        ax1.plot(n, [c["rate"] for c in cs], "o-", color=colors[tf],
+                 label=f"TF = {tf}, Q = {main_q[0]}")
         shift = 1 + 0.04 * (tfs.index(tf) - (len(tfs) - 1) / 2)
         ax2.errorbar(n * shift, [c["c2/c1"] for c in cs], yerr=[c["c2/c1_se"] for c in cs],
                      fmt="o", color=colors[tf], ms=4, capsize=2, label=f"EDMD, TF = {tf}")
     ax1.set_xscale("log"); ax1.set_yscale("log")
     ax1.set_xlabel("n sigma^3"); ax1.set_ylabel("R: counted tracer collisions per CPU second")
-    ax1.set_title(f"(a) rate, N_gas = {cfg['gas_particles']}, TF test particles per gas sphere")
+    ax1.set_title(f"(a) rate, N_gas = {cfg['gas_particles']}, TF test particles per gas sphere,\n"
+                  "Q counted collisions each (diamonds: other TF x Q)", fontsize=9)
     ax1.legend(fontsize=8)
     fits = summary.get("fits", {})
     nn = np.linspace(0, max(c["density"] for c in cells) * 1.05, 100)
@@ -889,6 +903,8 @@ def plot_ladder(records, summary, cfg, path, note):
     singles = [e for e in summary.get("singles", []) if e["set"] != "best"]
     for tf in tfs:
         es = [e for e in singles if e["tracers_per_gas"] == tf]
+        if not es:
+            continue
         ax3.plot([e["density"] for e in es], [e["cpu_seconds"] for e in es], "o--",
                  color=colors[tf], mfc="none", label=f"one density, TF = {tf} (SE only, biased)")
         rms = [e for e in es if e.get("cpu_seconds_rms")]
