@@ -33,6 +33,7 @@ load of other jobs on the machine inflates them less than wall seconds.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime as _dt
 import json
 import math
@@ -152,8 +153,7 @@ def run_one(task):
            "alpha": alpha,
            "replicas": REPLICAS, "workers": 1, "reference": task.get("reference", False),
            "options": dict(options), "load_start": _load()}
-    c0, t0 = time.process_time(), time.perf_counter()
-    try:
+    with _measured(rec):
         if method == "dsmc":
             from hcs_tracer.points import dsmc_point
             out = dsmc_point(alpha, alpha, pt["mass_ratio"], pt["size_ratio"],
@@ -173,8 +173,6 @@ def run_one(task):
             rec["options"]["box_over_critical_length"] = p.box_length / p.critical_length
             out = edmd_point(p, replicas=REPLICAS, seed=seed, workers=1, quiet=True,
                              tracer_collisions_requested=budget)
-        rec["cpu_seconds"] = time.process_time() - c0
-        rec["wall_seconds"] = time.perf_counter() - t0
         rec["core_seconds_reported"] = out.get("core_seconds")
         rec["tracer_collisions"] = out.get("tracer_collisions")
         r, rse = out["ratios"], out["ratios_se"]
@@ -189,13 +187,23 @@ def run_one(task):
                     "collisions_per_second", "box_length", "critical_length"):
             if key in out:
                 rec[key] = out[key]
-    except Exception as exc:  # a failing method is a measured outcome, not a crash
-        rec["cpu_seconds"] = time.process_time() - c0
-        rec["wall_seconds"] = time.perf_counter() - t0
+    return rec
+
+
+@contextlib.contextmanager
+def _measured(rec):
+    """CPU (process_time) and wall seconds of the block into ``rec``, then the load; an
+    exception in the block becomes rec["error"]: a failing method is a measured outcome."""
+    c0, t0 = time.process_time(), time.perf_counter()
+    try:
+        yield
+    except Exception as exc:
         rec["error"] = f"{type(exc).__name__}: {exc}"
         rec["traceback"] = traceback.format_exc(limit=3)
-    rec["load_end"] = _load()
-    return rec
+    finally:
+        rec["cpu_seconds"] = time.process_time() - c0
+        rec["wall_seconds"] = time.perf_counter() - t0
+        rec["load_end"] = _load()
 
 
 def _cost(task):
@@ -502,8 +510,7 @@ def run_ladder_cell(task):
     cfg = EDMD_LADDER[task["mode"]]
     point = (cfg["alpha"], cfg["alpha"], cfg["mass_ratio"], cfg["size_ratio"])
     rec = dict(task, load_start=_load())
-    c0, t0 = time.process_time(), time.perf_counter()
-    try:
+    with _measured(rec):
         if task["kind"] == "dsmc":
             rec["replicas"] = cfg["dsmc_replicas"]
             out = dsmc_point(*point, tracer_collisions=task["budget"],
@@ -525,24 +532,17 @@ def run_ladder_cell(task):
                         "tracers": p.tracers, "collisions_per_tracer": p.collisions_per_tracer,
                         "tracer_discard": p.tracer_discard, "max_lag": p.max_lag})
             out = edmd_point(p, replicas=reps, seed=task["seed"], workers=1, quiet=True)
-        rec["cpu_seconds"] = time.process_time() - c0
-        rec["wall_seconds"] = time.perf_counter() - t0
         r, rse = out["ratios"], out["ratios_se"]
         rec["c2/c1"], rec["c2/c1_se"] = r[0], rse[0]
         rec["c3/c2"], rec["c3/c2_se"] = r[1], rse[1]
         rec.update({k: out[k] for k in _CELL_KEYS if k in out})
-        # counted tracer collisions per CPU second (compile excluded: warmed-up worker)
-        rec["rate"] = rec["tracer_collisions"] / rec["cpu_seconds"]
         # per-collision standard deviation: SE = s / sqrt(N)
         rec["s"] = rec["c2/c1_se"] * math.sqrt(rec["tracer_collisions"])
         if task["kind"] == "edmd":
             rec["box_over_critical_length"] = rec["box_length"] / rec["critical_length"]
-    except Exception as exc:  # a failing cell is a measured outcome
-        rec["cpu_seconds"] = time.process_time() - c0
-        rec["wall_seconds"] = time.perf_counter() - t0
-        rec["error"] = f"{type(exc).__name__}: {exc}"
-        rec["traceback"] = traceback.format_exc(limit=3)
-    rec["load_end"] = _load()
+    if "error" not in rec:
+        # counted tracer collisions per CPU second (compile excluded: warmed-up worker)
+        rec["rate"] = rec["tracer_collisions"] / rec["cpu_seconds"]
     return rec
 
 
