@@ -1,5 +1,8 @@
 """Event-driven molecular dynamics of inelastic hard spheres in the homogeneous cooling state.
 
+Hard spheres in a periodic cube, or (``EDMDParameters(dimension=2)``) hard disks in a
+periodic square.
+
 A periodic box of gas spheres, integrated exactly event by event (Numba; cell
 lists; one event per particle in a calendar queue), with velocities rescaled
 now and then so the gas keeps cooling in physical time.  Tracers are test
@@ -20,15 +23,16 @@ Public API::
 """
 
 from .parameters import (TRACER_MODELS, EDMDParameters, box_length, carnahan_starling_chi,
-                         default_cell_size, memory_estimate)
+                         contact_value, default_cell_size, henderson_chi, memory_estimate)
 from .point import EDMDTask, default_max_lag, point_parameters, summarise, theory_record
-from .simulation import (UNITS, ClusteringWarning, EDMDSimulation, EDMDState,
+from .simulation import (DISK_UNITS, UNITS, ClusteringWarning, EDMDSimulation, EDMDState,
                          InelasticCollapseError, OverlapError, compile_kernels,
-                         expected_collisions, simulate)
+                         expected_collisions, simulate, units)
 
 __all__ = ["EDMDParameters", "TRACER_MODELS", "memory_estimate",
            "EDMDSimulation", "EDMDState", "simulate", "expected_collisions", "compile_kernels",
            "EDMDTask", "summarise", "theory_record", "default_max_lag", "point_parameters",
            "default_cell_size",
-           "box_length", "carnahan_starling_chi", "ClusteringWarning", "InelasticCollapseError",
-           "OverlapError", "UNITS"]
+           "box_length", "carnahan_starling_chi", "henderson_chi", "contact_value",
+           "ClusteringWarning", "InelasticCollapseError", "OverlapError", "UNITS", "DISK_UNITS",
+           "units"]

@@ -2,10 +2,13 @@
 
 A cubic grid of M^3 cells of edge w = L/M >= the largest contact distance, so
 every pair that can touch before one of them leaves its cell lies in the 27
-cells around either.  Each cell holds a doubly linked list of its particles
-(``head`` per cell, ``nxt`` / ``prv`` per particle; -1 ends a list); a
-particle's cell coordinates and linear index (cx M + cy) M + cz are in its
-event row ``IE[i, E_CELL:E_CELL + 4]``.  Invariant: a particle is in exactly
+cells around either.  Hard disks (every z and v_z exactly 0) use a square grid
+of M^2 cells, one layer in z (M_z = 1), and the 9 cells around a cell; the
+number of layers is read from the size of ``head`` (:func:`layers`), so the
+kernels take the same arguments in both dimensions.  Each cell holds a doubly
+linked list of its particles (``head`` per cell, ``nxt`` / ``prv`` per
+particle; -1 ends a list); a particle's cell coordinates and linear index
+(cx M + cy) M_z + cz are in its event row ``IE[i, E_CELL:E_CELL + 4]``.  Invariant: a particle is in exactly
 the list of the cell that contains its position at its own time, between its
 crossings (a crossing event moves it to the neighbour cell at the moment it
 reaches the face).
@@ -34,25 +37,40 @@ def cell_index(x, w, m):
 
 
 @inline
-def neighbour_cell(cx, cy, cz, q, m):
+def layers(head, m):
+    """M_z, the cell layers along z of a grid of m cells along x and y: 1 (disks) if
+    ``head`` holds m^2 cells, else m."""
+    return 1 if head.shape[0] == m * m else m
+
+
+@inline
+def neighbour_cell(cx, cy, cz, q, m, mz):
     """Linear index of neighbour q (0..26: the offsets -1..1 along x, then y, then z) of
-    cell (cx, cy, cz) on a periodic grid of m cells per side."""
-    return ((((cx + q // 9 - 1) % m) * m + (cy + (q // 3) % 3 - 1) % m) * m
-            + (cz + q % 3 - 1) % m)
+    cell (cx, cy, cz) on a periodic grid of m x m x mz cells.  With mz = 1 the offsets
+    along z all give the same layer: callers visit only q % 3 == 1 there."""
+    return ((((cx + q // 9 - 1) % m) * m + (cy + (q // 3) % 3 - 1) % m) * mz
+            + (cz + q % 3 - 1) % mz)
+
+
+@inline
+def skip_neighbour(q, mz):
+    """Neighbour q repeats one already visited (one layer in z: only q % 3 == 1 is new)."""
+    return mz == 1 and q % 3 != 1
 
 
 @kernel
 def build_cells(P, w, m, IE, head, nxt, prv):
     head[:] = -1
+    mz = layers(head, m)
     n = P.shape[0]
     for i in range(n):
         cx = cell_index(P[i, 0], w, m)
         cy = cell_index(P[i, 1], w, m)
-        cz = cell_index(P[i, 2], w, m)
+        cz = cell_index(P[i, 2], w, mz)
         IE[i, E_CELL] = cx
         IE[i, E_CELL + 1] = cy
         IE[i, E_CELL + 2] = cz
-        cell_insert(i, (cx * m + cy) * m + cz, IE, head, nxt, prv)
+        cell_insert(i, (cx * m + cy) * mz + cz, IE, head, nxt, prv)
 
 
 @inline
@@ -106,26 +124,28 @@ def cross_face(i, t, face, P, img, IE, head, nxt, prv, m, L):
     """Move ``i`` through the face ``face`` (axis*2 + (v > 0)) of its cell at time t.
 
     Advances it to t, wraps it into the box (counting the image), and moves it
-    to the neighbour cell's list.  The linear index (cx m + cy) m + cz moves by
-    +-1, +-m or +-m^2 (periodic wrap): no division, and no branch on the
-    (unpredictable) direction.
+    to the neighbour cell's list.  The linear index (cx m + cy) m_z + cz moves by
+    +-1, +-m_z or +-m m_z (periodic wrap): no division, and no branch on the
+    (unpredictable) direction.  Disks never cross a face along z (v_z = 0).
     """
+    mz = layers(head, m)
     a = face >> 1
     up = face & 1
     ca = IE[i, E_CELL + a]
     c = IE[i, E_CELL + 3]
-    stride = 1 if a == 2 else (m if a == 1 else m * m)
+    stride = 1 if a == 2 else (mz if a == 1 else m * mz)
+    side = mz if a == 2 else m
     step = 2 * up - 1
     ca += step
     c += step * stride
     wrap = 0
-    if ca == m:
+    if ca == side:
         ca = 0
-        c -= m * stride
+        c -= side * stride
         wrap = 1
     elif ca < 0:
-        ca = m - 1
-        c += m * stride
+        ca = side - 1
+        c += side * stride
         wrap = -1
     dt = t - P[i, P_T]
     P[i, 0] += P[i, 4] * dt

@@ -1,5 +1,6 @@
 """Diagnostics of the EDMD state that do not change it (private): energies, positions at a
-time, the closest pair, density fluctuations."""
+time, the closest pair, density fluctuations.  The neighbour loops visit the 27 cells around
+a cell, or the 9 of a grid with one layer in z (disks, ``_cells.layers``)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import math
 
 import numpy as np
 
-from ._cells import neighbour_cell
+from ._cells import layers, neighbour_cell, skip_neighbour
 from ._jit import allocating, kernel
 
 
@@ -46,6 +47,7 @@ def min_gap(t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L):
     gmin = np.inf
     bi = -1
     bj = -1
+    mz = layers(head, m)
     n = pos.shape[0]
     for i in range(n):
         cx = cell[i, 0]
@@ -53,7 +55,9 @@ def min_gap(t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L):
         cz = cell[i, 2]
         xi = pos[i] + vel[i] * (t - tloc[i])
         for q in range(27):
-            j = head[neighbour_cell(cx, cy, cz, q, m)]
+            if skip_neighbour(q, mz):
+                continue
+            j = head[neighbour_cell(cx, cy, cz, q, m, mz)]
             while j >= 0:
                 if j > i and not (kind[i] == 1 and kind[j] == 1):
                     xj = pos[j] + vel[j] * (t - tloc[j])
@@ -70,15 +74,17 @@ def min_gap(t, pos, vel, tloc, rad, kind, cell, head, nxt, m, L):
 
 
 @allocating
-def occupancy_variance_ratio(x, L, grid):
-    """Variance / mean of particle counts on a grid^3 coarse mesh (1 for an ideal gas)."""
-    counts = np.zeros(grid * grid * grid)
+def occupancy_variance_ratio(x, L, grid, gz):
+    """Variance / mean of particle counts on a coarse mesh of grid x grid x gz cells (gz = grid
+    for spheres, 1 for disks); 1 for an ideal gas."""
+    counts = np.zeros(grid * grid * gz)
     w = L / grid
+    wz = L / gz
     for i in range(x.shape[0]):
         c0 = min(int(x[i, 0] / w), grid - 1)
         c1 = min(int(x[i, 1] / w), grid - 1)
-        c2 = min(int(x[i, 2] / w), grid - 1)
-        counts[(c0 * grid + c1) * grid + c2] += 1.0
+        c2 = min(int(x[i, 2] / wz), gz - 1)
+        counts[(c0 * grid + c1) * gz + c2] += 1.0
     mean = x.shape[0] / counts.shape[0]
     var = 0.0
     for c in range(counts.shape[0]):
@@ -108,13 +114,16 @@ def tracer_overlaps(t, tpos, tvel, ttloc, trad, tcell, tt_last, pos, vel, tloc, 
     worst = 0.0
     wk = -1
     wj = -1
+    mz = layers(head, m)
     for k in range(tpos.shape[0]):
         xk = tpos[k] + tvel[k] * (t - ttloc[k])
         cx = tcell[k, 0]
         cy = tcell[k, 1]
         cz = tcell[k, 2]
         for q in range(27):
-            j = head[neighbour_cell(cx, cy, cz, q, m)]
+            if skip_neighbour(q, mz):
+                continue
+            j = head[neighbour_cell(cx, cy, cz, q, m, mz)]
             while j >= 0:
                 d = xk - (pos[j] + vel[j] * (t - tloc[j]))
                 d -= L * np.rint(d / L)

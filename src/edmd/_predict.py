@@ -14,6 +14,9 @@ its last full 27-cell scan (``TE[i, T_BEST]``, ``IE[i, B_PARTNER]``,
 as long as that stored collision is still valid; otherwise (partner changed
 since) the sphere rescans all 27 cells.
 
+Hard disks use the same scans on a grid of one layer in z (``_cells.layers``):
+9 cells instead of 27, and 3 new ones after a crossing instead of 9.
+
 Invariant: every future collision is known to at least one of its two
 spheres.  The one that scanned last (with the other's current trajectory)
 found it, and anything it forgot is later than its stored best.
@@ -72,7 +75,7 @@ import math
 
 import numpy as np
 
-from ._cells import exit_time
+from ._cells import exit_time, layers
 from ._jit import inline, kernel
 from ._layout import (B_PARTNER, B_PCOUNT, COLLISION, CROSSING, E_CELL, E_PARTNER, E_PCOUNT,
                       E_TYPE, NO_EVENT, P_R, P_T, T_BEST, T_EV, X_PARTNER, X_PCOUNT)
@@ -104,12 +107,16 @@ def scan_block(i, t, P, kind, IE, head, nxt, m, L, lo0, hi0, lo1, hi1, lo2, hi2,
     """Earliest collision of ``i`` after ``t`` with particles in a block of neighbour cells.
 
     The block is given as offsets ``lo_k..hi_k`` along the three axes, relative to
-    ``i``'s cell.
+    ``i``'s cell; on a grid of one layer in z (disks) only the offset 0 along z.
     Returns (time from t, partner) improved over (tmin, pmin).
     """
     cx = IE[i, E_CELL]
     cy = IE[i, E_CELL + 1]
     cz = IE[i, E_CELL + 2]
+    mz = layers(head, m)
+    if mz == 1:  # disks: one layer, visited once
+        lo2 = 0
+        hi2 = 0
     xi0, xi1, xi2, vi0, vi1, vi2 = _moved(P, i, t)
     ri = P[i, P_R]
     ki = kind[i]
@@ -117,9 +124,9 @@ def scan_block(i, t, P, kind, IE, head, nxt, m, L, lo0, hi0, lo1, hi1, lo2, hi2,
         nx, sx = _image(cx + dx, m, L)
         for dy in range(lo1, hi1 + 1):
             ny, sy = _image(cy + dy, m, L)
-            base = (nx * m + ny) * m
+            base = (nx * m + ny) * mz
             for dz in range(lo2, hi2 + 1):
-                nz, sz = _image(cz + dz, m, L)
+                nz, sz = _image(cz + dz, mz, L)
                 j = head[base + nz]
                 while j >= 0:
                     if j != i and not (ki == 1 and kind[j] == 1):
@@ -273,6 +280,10 @@ def scan_gas_block(k, t, TP, TIE, P, count, head, nxt, m, L, lo0, hi0, lo1, hi1,
     cx = TIE[k, E_CELL]
     cy = TIE[k, E_CELL + 1]
     cz = TIE[k, E_CELL + 2]
+    mz = layers(head, m)
+    if mz == 1:
+        lo2 = 0
+        hi2 = 0
     xp = TIE[k, X_PARTNER]
     xc = TIE[k, X_PCOUNT]
     xk0, xk1, xk2, vk0, vk1, vk2 = _moved(TP, k, t)
@@ -281,9 +292,9 @@ def scan_gas_block(k, t, TP, TIE, P, count, head, nxt, m, L, lo0, hi0, lo1, hi1,
         nx, sx = _image(cx + dx, m, L)
         for dy in range(lo1, hi1 + 1):
             ny, sy = _image(cy + dy, m, L)
-            base = (nx * m + ny) * m
+            base = (nx * m + ny) * mz
             for dz in range(lo2, hi2 + 1):
-                nz, sz = _image(cz + dz, m, L)
+                nz, sz = _image(cz + dz, mz, L)
                 j = head[base + nz]
                 while j >= 0:
                     if not (j == xp and count[j] == xc):
@@ -333,6 +344,10 @@ def retest_tracers(j, t, P, IE, count, lo0, hi0, lo1, hi1, lo2, hi2, TP, TIE, TT
     cx = IE[j, E_CELL]
     cy = IE[j, E_CELL + 1]
     cz = IE[j, E_CELL + 2]
+    mz = layers(thead, m)
+    if mz == 1:
+        lo2 = 0
+        hi2 = 0
     cj = count[j]
     xj0, xj1, xj2, vj0, vj1, vj2 = _moved(P, j, t)
     rj = P[j, P_R]
@@ -341,9 +356,9 @@ def retest_tracers(j, t, P, IE, count, lo0, hi0, lo1, hi1, lo2, hi2, TP, TIE, TT
         nx, sx = _image(cx + dx, m, L)
         for dy in range(lo1, hi1 + 1):
             ny, sy = _image(cy + dy, m, L)
-            base = (nx * m + ny) * m
+            base = (nx * m + ny) * mz
             for dz in range(lo2, hi2 + 1):
-                nz, sz = _image(cz + dz, m, L)
+                nz, sz = _image(cz + dz, mz, L)
                 k = thead[base + nz]
                 while k >= 0:
                     tested += 1

@@ -1,7 +1,9 @@
 """Parameters of one EDMD replica: the gas, the tracers and how they are modelled.
 
 The gas: N_gas hard spheres (diameter sigma = 1, mass m = 1, restitution
-alpha) at number density n in a periodic cube of side L = (N_gas/n)^(1/3).
+alpha) at number density n (n sigma^3) in a periodic cube of side L = (N_gas/n)^(1/3),
+or (``dimension=2``) N_gas hard disks at n sigma^2 in a periodic square of side
+L = (N_gas/n)^(1/2).
 The tracers (diameter sigma0, mass m0, restitution alpha0 with the gas) come
 in two models (``tracer_model``):
 
@@ -34,8 +36,8 @@ from analysis import (CollisionEvents, TracerAccumulator, check_msd_times,
 from analysis.machine import physical_memory
 
 __all__ = ["EDMDParameters", "TRACER_MODELS", "memory_estimate",
-           "default_cell_size", "box_length", "carnahan_starling_chi", "CELL_OCCUPANCY",
-           "LOG_FLOAT_MAX", "time_run_collisions"]
+           "default_cell_size", "box_length", "carnahan_starling_chi", "henderson_chi",
+           "contact_value", "CELL_OCCUPANCY", "LOG_FLOAT_MAX", "time_run_collisions"]
 
 SQRT_PI = math.sqrt(math.pi)
 
@@ -52,36 +54,50 @@ MAX_PACKING_FRACTION = 0.3
 #: after s collisions per particle (the rescaled run keeps it as the factor Lambda).
 LOG_FLOAT_MAX = 709.0
 
-#: Lowest gas density n sigma^3.  There the mean free path 1/(sqrt2 pi n sigma^2) is 2250 sigma,
-#: longer than the box of any gas below 10^6 spheres, so every free path wraps the periodic
-#: box, and the cell crossings per collision grow as n falls (500 spheres: 53 k collisions per
-#: CPU-s at 10^-2, 4.2 k at 10^-4); the dilute limit n -> 0 is DSMC's (exactly) or an
-#: extrapolation from a few densities.
+#: Lowest gas density n sigma^d.  Spheres: there the mean free path 1/(sqrt2 pi n sigma^2) is
+#: 2250 sigma, longer than the box of any gas below 10^6 spheres, so every free path wraps the
+#: periodic box, and the cell crossings per collision grow as n falls (500 spheres: 53 k
+#: collisions per CPU-s at 10^-2, 4.2 k at 10^-4).  Disks: a free path 1/(2 sqrt2 n sigma) =
+#: 3540 sigma crosses ~70 cells of the default size.  The dilute limit n -> 0 is DSMC's
+#: (exactly) or an extrapolation from a few densities.
 MIN_DENSITY = 1e-4
 
 
 def carnahan_starling_chi(packing_fraction):
-    """Pair correlation at contact chi = (1 - phi/2)/(1 - phi)^3 (Carnahan-Starling)."""
+    """Pair correlation of hard spheres at contact chi = (1 - phi/2)/(1 - phi)^3
+    (Carnahan-Starling), phi = pi n sigma^3/6."""
     phi = np.asarray(packing_fraction, dtype=float)
     return (1.0 - 0.5 * phi) / (1.0 - phi) ** 3
 
 
-def box_length(gas_particles: int, density: float) -> float:
-    """L = (N_gas / n)^(1/3)."""
-    return (gas_particles / density) ** (1.0 / 3.0)
+def henderson_chi(packing_fraction):
+    """Pair correlation of hard disks at contact chi = (1 - 7 phi/16)/(1 - phi)^2 (D. Henderson,
+    Mol. Phys. 30, 971 (1975)), phi = pi n sigma^2/4."""
+    phi = np.asarray(packing_fraction, dtype=float)
+    return (1.0 - 7.0 * phi / 16.0) / (1.0 - phi) ** 2
+
+
+def contact_value(packing_fraction, dimension: int = 3):
+    """chi at the packing fraction: Carnahan-Starling for spheres, Henderson for disks."""
+    return (carnahan_starling_chi if dimension == 3 else henderson_chi)(packing_fraction)
+
+
+def box_length(gas_particles: int, density: float, dimension: int = 3) -> float:
+    """L = (N_gas / n)^(1/d)."""
+    return (gas_particles / density) ** (1.0 / dimension)
 
 
 def default_cell_size(total_density: float, contact: float, length: float,
-                      occupancy: float = CELL_OCCUPANCY) -> float:
+                      occupancy: float = CELL_OCCUPANCY, dimension: int = 3) -> float:
     """Cell edge w: about ``occupancy`` particles per cell, never below the contact distance.
 
     In a dilute gas cells of size sigma are nearly empty and a free path of
     ~1/(sqrt2 pi n) crosses dozens of them, so the event count is dominated by
     crossings; cells holding ~1/4 particle balance crossings against pair tests
     at every density (cost model and measurement, docs/edmd.md).
-    w = L/M with M >= 3 an integer.
+    w = L/M with M >= 3 an integer; ``total_density`` per volume (d = 3) or area (d = 2).
     """
-    w = max(contact, (occupancy / total_density) ** (1.0 / 3.0))
+    w = max(contact, (occupancy / total_density) ** (1.0 / dimension))
     m = max(3, int(length / w))
     return length / m
 
@@ -101,7 +117,7 @@ class EDMDParameters:
     tracer_model : ``"test"`` or ``"real"`` (module docstring); None: ``"test"``
         when the tracer differs from a gas particle, else ``"real"``.  The
         resolved value is what the instance (and :meth:`to_dict`) holds.
-    density : gas number density n sigma^3
+    density : gas number density n sigma^d (n sigma^3 for spheres, n sigma^2 for disks)
     tracer_collisions : requested tracer-gas collisions per replica; each tracer
         records exactly Q = tracer_collisions // tracers of them
         (:attr:`collisions_per_tracer`), Q N_t in all (:attr:`counted_collisions`),
@@ -122,10 +138,13 @@ class EDMDParameters:
         this, each less than ``collapse_time`` (mean free times at T_ref) after
         the previous one, signals inelastic collapse
     overlap_check_interval : samples between full overlap checks
+    dimension : 3 (hard spheres in a periodic cube, the default) or 2 (hard disks in a
+        periodic square: every position and velocity a 3-vector with z = 0)
     msd_times : physical HCS times t since the time origin t = 0 (the end of the transient),
-        in units of the gas's Enskog mean free time tau(0) = 1/nu(0) there (nu(0) =
-        4 sqrt(pi) n sigma^2 chi sqrt(T(0)/m), chi of :func:`carnahan_starling_chi` at the
-        packing fraction, T(0) the gas's temperature at t = 0), at which <R^2(t)> and <N(t)>
+        in units of the gas's Enskog mean free time tau(0) = 1/nu(0) there (nu(0) of
+        Eq. (nut), 4 sqrt(pi) n sigma^2 chi sqrt(T(0)/m) for spheres and 2 sqrt(pi) n sigma
+        chi sqrt(T(0)/m) for disks, chi of :func:`contact_value` at the packing fraction,
+        T(0) the gas's temperature at t = 0), at which <R^2(t)> and <N(t)>
         are measured (strictly increasing, > 0; see :func:`analysis.log_time_grid`).  None
         (default): no time run.  The last one, T_MAX, must be reachable before the physical
         time's scale overflows a float (:func:`time_run_collisions`, :data:`LOG_FLOAT_MAX`).
@@ -152,11 +171,14 @@ class EDMDParameters:
     collapse_time: float = 1e-6
     overlap_check_interval: int = 10
     msd_times: tuple | None = None
+    dimension: int = 3
 
     def __post_init__(self):
         import theory
 
-        theory.check_point(self.alpha, self.alpha0, self.mass_ratio, self.size_ratio)
+        theory.check_point(self.alpha, self.alpha0, self.mass_ratio, self.size_ratio,
+                           dimension=self.dimension)
+        object.__setattr__(self, "dimension", theory.check_dimension(self.dimension))
         model = self.tracer_model
         if model is None:
             model = "real" if self.equal_tracer else "test"
@@ -180,13 +202,13 @@ class EDMDParameters:
             object.__setattr__(self, "tracers", int(self.tracers))
         if not (isinstance(self.density, (int, float)) and 0 < self.density < math.inf):
             raise ValueError(f"density must be a finite number > 0 (gas number density "
-                             f"n sigma^3), got {self.density!r}")
+                             f"n sigma^{self.dimension}), got {self.density!r}")
         if self.density < MIN_DENSITY:
             raise ValueError(
-                f"density={self.density:g} is below {MIN_DENSITY:g}: the mean free path "
-                f"({self.mean_free_path:.3g} sigma) would wrap the periodic box many times per "
-                "collision and the run would spend its time crossing cells (at 1e-4 already a "
-                "twelfth of the rate at 1e-2); use a density >= "
+                f"density={self.density:g} (n sigma^{self.dimension}) is below {MIN_DENSITY:g}: "
+                f"the mean free path ({self.mean_free_path:.3g} sigma) would cross dozens of "
+                "cells per collision and the run would spend its time crossing cells (spheres "
+                "at 1e-4: already a twelfth of the rate at 1e-2); use a density >= "
                 f"{MIN_DENSITY:g} (extrapolate to n -> 0 from a few densities) or hcs-tracer dsmc, "
                 "which is the n -> 0 limit")
         phi = self.packing_fraction
@@ -228,7 +250,7 @@ class EDMDParameters:
                              "--particles")
         lc = self.critical_length
         if self.box_length > lc and not self.allow_unstable:
-            nmax = self.gas_particles * (lc / self.box_length) ** 3
+            nmax = self.gas_particles * (lc / self.box_length) ** self.dimension
             raise ValueError(
                 f"box length L = {self.box_length:.1f} sigma exceeds the critical size "
                 f"L_c = {lc:.1f} sigma of the shear instability at alpha={self.alpha} "
@@ -349,7 +371,7 @@ class EDMDParameters:
 
     @property
     def box_length(self) -> float:
-        return box_length(self.gas_particles, self.density)
+        return box_length(self.gas_particles, self.density, self.dimension)
 
     @property
     def contact_distance(self) -> float:
@@ -358,37 +380,52 @@ class EDMDParameters:
 
     @property
     def packing_fraction(self) -> float:
-        """Volume fraction of the spheres of the box (test particles take no volume)."""
+        """Volume (area) fraction of the spheres (disks) of the box, pi/6 sum sigma^3 / L^3
+        (pi/4 sum sigma^2 / L^2); test particles take no volume."""
         gas, tracers = self._sphere_volumes()
-        return math.pi / 6.0 * (gas + tracers) / self.box_length ** 3
+        shape = math.pi / 6.0 if self.dimension == 3 else math.pi / 4.0
+        return shape * (gas + tracers) / self.box_length ** self.dimension
 
     def _sphere_volumes(self):
-        """(gas, distinct real tracers): the sum of sigma^3 over each kind of sphere."""
-        return float(self.gas_particles), self.box_tracers * self.size_ratio ** 3
+        """(gas, distinct real tracers): the sum of sigma^d over each kind of sphere."""
+        return float(self.gas_particles), self.box_tracers * self.size_ratio ** self.dimension
+
+    @property
+    def chi(self) -> float:
+        """Pair correlation at contact at the packing fraction (:func:`contact_value`)."""
+        return float(contact_value(self.packing_fraction, self.dimension))
 
     @property
     def mean_free_path(self) -> float:
-        """Maxwell mean free path of the gas, l = 1/(sqrt2 pi n sigma^2) (paper Eq. (eleM)
-        with chi = 1)."""
-        return 1.0 / (math.sqrt(2.0) * math.pi * self.density)
+        """Maxwell mean free path of the gas (paper Eq. (eleM) with chi = 1):
+        l = 1/(sqrt2 pi n sigma^2) for spheres, 1/(2 sqrt2 n sigma) for disks."""
+        import theory
+
+        return float(theory.mean_free_path(self.density, dimension=self.dimension))
 
     @property
     def critical_length(self) -> float:
         """L_c of the shear instability in sigma (theory.critical_length times l)."""
         import theory
 
-        return float(theory.critical_length(self.alpha)) * self.mean_free_path
+        return float(theory.critical_length(self.alpha, dimension=self.dimension)) \
+            * self.mean_free_path
 
     @property
     def mean_free_time(self) -> float:
-        """Maxwellian mean free time of the gas at T_ref: 1/(4 sqrt(pi) n sigma^2 sqrt(T/m))."""
-        return 1.0 / (4.0 * SQRT_PI * self.density)
+        """Maxwellian mean free time of the gas at T_ref, 1/nu (Eq. nut, chi = 1):
+        1/(4 sqrt(pi) n sigma^2 sqrt(T/m)) for spheres, 1/(2 sqrt(pi) n sigma sqrt(T/m))
+        for disks."""
+        import theory
+
+        return 1.0 / float(theory.collision_frequency(self.density, dimension=self.dimension))
 
     def resolved_cell_size(self) -> float:
         L = self.box_length
         if self.cell_size is not None:
             return L / int(L / self.cell_size)
-        return default_cell_size(self.particles / L ** 3, self.contact_distance, L)
+        return default_cell_size(self.particles / L ** self.dimension, self.contact_distance, L,
+                                 dimension=self.dimension)
 
     def to_dict(self) -> dict:
         return msd_times_record(asdict(self))
@@ -399,7 +436,8 @@ def time_run_collisions(params: EDMDParameters) -> float:
     s(T_MAX) = (t_zeta/tau(0)) ln(1 + T_MAX/t_zeta) (Eq. sself; T_MAX for alpha = 1)."""
     import theory
 
-    return float(theory.gas_collisions(params.msd_times[-1], params.alpha))
+    return float(theory.gas_collisions(params.msd_times[-1], params.alpha,
+                                       dimension=params.dimension))
 
 
 def _check_time_run(p: EDMDParameters) -> None:
@@ -413,21 +451,22 @@ def _check_time_run(p: EDMDParameters) -> None:
     import theory
 
     point = (p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)
-    per_tracer = float(theory.tracer_collisions(p.msd_times[-1], *point))
+    d = dict(dimension=p.dimension)
+    per_tracer = float(theory.tracer_collisions(p.msd_times[-1], *point, **d))
     quota = p.collisions_per_tracer
     if per_tracer > quota:
-        reach = float(theory.tracer_collisions_time(quota, *point))
+        reach = float(theory.tracer_collisions_time(quota, *point, **d))
         raise ValueError(
             f"msd_times: T_MAX = {p.msd_times[-1]:.4g} tau(0) takes about s0(T_MAX) = "
             f"{per_tracer:.4g} collisions per tracer (Eq. s0t), more than the {quota} per "
             f"tracer that tracer_collisions={p.tracer_collisions} per replica counts with "
             f"{p.tracers} tracers; this budget reaches t ~ {reach:.3g} tau(0): raise "
             f"tracer_collisions or lower T_MAX")
-    zeta = float(theory.cooling_rate_sonine(p.alpha))
+    zeta = float(theory.cooling_rate_sonine(p.alpha, **d))
     s = p.equilibration + time_run_collisions(p)
     if zeta * s > LOG_FLOAT_MAX:
         room = max(0.0, LOG_FLOAT_MAX / zeta - p.equilibration)
-        reach = float(theory.tracer_collisions_time(room, p.alpha, p.alpha, 1.0, 1.0))
+        reach = float(theory.tracer_collisions_time(room, p.alpha, p.alpha, 1.0, 1.0, **d))
         raise ValueError(
             f"msd_times: T_MAX = {p.msd_times[-1]:.4g} tau(0) takes about {s:.4g} collisions "
             f"per particle with the transient, and the gas cools by exp(-{zeta * s:.4g}) over "
@@ -492,7 +531,7 @@ def memory_estimate(params: EDMDParameters) -> int:
 
     p = params
     n = p.particles
-    cells = int(round(p.box_length / p.resolved_cell_size())) ** 3
+    cells = int(round(p.box_length / p.resolved_cell_size())) ** p.dimension
     state = n * _SPHERE_BYTES + 4 * cells + 4 * cq_ring_slots(n) + 1024
     if p.test_particles:
         state += (p.test_particles * (_TEST_PARTICLE_BYTES + 3 * 8) + 4 * cells

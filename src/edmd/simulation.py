@@ -21,6 +21,12 @@ every one is a tracer.
 Collision rule (paper Eq. (a1) for the tracer, the binary rule of inelastic
 hard spheres; both partners in general): v_i' = v_i - (m_j/(m_i+m_j))
 (1+alpha_ij) (g.n) n, g = v_i - v_j, n the unit vector from j to i at contact.
+
+Hard disks (``dimension=2``): a periodic square of side L = (N_gas/n)^(1/2), n per unit
+area.  Positions and velocities are the same 3-vectors with z = 0 and v_z = 0 exactly
+(every contact normal lies in the plane, so no collision gives a z component), the cell
+grid has one layer in z and no particle ever crosses a face along z; temperatures count
+d = 2 degrees of freedom per particle.
 """
 
 from __future__ import annotations
@@ -51,7 +57,8 @@ from .parameters import (SQRT_PI, EDMDParameters, _buffer_rows, _check_int,
                          time_run_collisions)
 
 __all__ = ["EDMDState", "EDMDSimulation", "simulate", "expected_collisions", "compile_kernels",
-           "ClusteringWarning", "InelasticCollapseError", "OverlapError", "UNITS"]
+           "ClusteringWarning", "InelasticCollapseError", "OverlapError", "UNITS", "DISK_UNITS",
+           "units"]
 
 #: Thresholds of the clustering diagnostic (recorded; a warning when exceeded).
 SHEAR_THRESHOLD = 4.0       # |u_k| sqrt(N m / T): 1 on average for a homogeneous gas
@@ -63,6 +70,14 @@ UNITS = {"length": "sigma (gas diameter)", "mass": "m (gas mass)",
          "velocity": "sqrt(T_ref/m) (rescaled MD velocities)",
          "physical_time": "HCS time in the units of the start (sigma sqrt(m/T_ref))",
          "temperature": "T_ref"}
+DISK_UNITS = dict(UNITS, length="sigma (gas disk diameter); disks in the plane z = 0",
+                  density="n sigma^2 (per unit area)",
+                  temperature="T_ref, T = m <v^2>/2 (two degrees of freedom)")
+
+
+def units(dimension: int = 3) -> dict:
+    """The units of a run of spheres (:data:`UNITS`) or disks (``dimension=2``)."""
+    return dict(UNITS if dimension == 3 else DISK_UNITS)
 
 
 class ClusteringWarning(UserWarning):
@@ -77,12 +92,26 @@ class OverlapError(RuntimeError):
     """Two spheres overlap: the event-driven integration has lost a collision."""
 
 
-def _finite_rows(name, values, n):
-    """A copy of ``values`` as a finite (n, 3) float array (ValueError naming ``name``)."""
+def _finite_rows(name, values, n, dimension=3):
+    """A copy of ``values`` as a finite (n, 3) float array (ValueError naming ``name``).
+
+    Disks: an (n, 2) array gets z = 0; an (n, 3) one must have z = 0 already."""
     arr = np.array(values, dtype=np.float64, copy=True)
+    if dimension == 2 and arr.shape == (n, 2):
+        arr = np.concatenate([arr, np.zeros((n, 1))], axis=1)
     if arr.shape != (n, 3) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be a finite ({n}, 3) array, got shape {arr.shape}")
+        shape = f"({n}, 3)" if dimension == 3 else f"({n}, 2) or ({n}, 3)"
+        raise ValueError(f"{name} must be a finite {shape} array, got shape {arr.shape}")
+    if dimension == 2 and np.any(arr[:, 2] != 0):
+        raise ValueError(f"{name}: hard disks move in the plane z = 0; column 2 (z) must be 0")
     return arr
+
+
+def _planar(values: np.ndarray, dimension: int) -> np.ndarray:
+    """(n, d) random components as (n, 3) rows, z = 0 for disks."""
+    if dimension == 3:
+        return values
+    return np.concatenate([values, np.zeros((values.shape[0], 3 - dimension))], axis=1)
 
 
 def _aligned(shape, dtype):
@@ -279,7 +308,8 @@ class EDMDSimulation:
         same with or without them.
     positions, velocities : (N, 3) arrays, optional
         Start the spheres of the box from this state instead of the random one
-        (positions are wrapped into the box; they must not overlap).
+        (positions are wrapped into the box; they must not overlap).  Disks: (N, 2)
+        arrays, or (N, 3) with z = 0.
     tracer_positions, tracer_velocities : (N_t, 3) arrays, optional
         The same for test particles (outside every gas sphere).
     """
@@ -311,12 +341,13 @@ class EDMDSimulation:
             rad[:nt] = 0.5 * p.size_ratio
         rng = np.random.Generator(np.random.PCG64(self.seed))
         pos = self._box_positions(positions, rng, rad, L)
+        d = p.dimension
         if velocities is None:
-            vel = rng.standard_normal((n, 3)) / np.sqrt(mass)[:, None]
+            vel = _planar(rng.standard_normal((n, d)), d) / np.sqrt(mass)[:, None]
             vel -= (mass[:, None] * vel).sum(axis=0) / mass.sum()
         else:
-            vel = _finite_rows("velocities", velocities, n)
-        ncell = m ** 3
+            vel = _finite_rows("velocities", velocities, n, d)
+        ncell = m ** d
         # One 64-byte row of floats (P) and one of 32-bit integers (IE) per particle: an
         # event touches few cache lines (the loop is bound by memory at N = 32000; docs/edmd.md)
         ix = np.int32
@@ -354,9 +385,11 @@ class EDMDSimulation:
                                                        .spawn(1)[0]))
             TP[:, P_X:P_X + 3] = self._test_positions(tracer_positions, trng, pos, rad, rad0, L)
             if tracer_velocities is None:
-                TP[:, P_V:P_V + 3] = trng.standard_normal((n_test, 3)) / math.sqrt(p.mass_ratio)
+                TP[:, P_V:P_V + 3] = (_planar(trng.standard_normal((n_test, d)), d)
+                                      / math.sqrt(p.mass_ratio))
             else:
-                TP[:, P_V:P_V + 3] = _finite_rows("tracer_velocities", tracer_velocities, n_test)
+                TP[:, P_V:P_V + 3] = _finite_rows("tracer_velocities", tracer_velocities, n_test,
+                                                  d)
             TP[:, P_R] = rad0
             build_cells(TP, st.w, st.m, TIE, st.thead, st.tnxt, st.tprv)
         eg, et = kinetic_energies(vel, mass, kind)
@@ -387,8 +420,9 @@ class EDMDSimulation:
         """Random overlap-free positions of the spheres of the box, or the given ones."""
         p = self.params
         n = rad.shape[0]
+        d = p.dimension
         if positions is not None:
-            pos = _finite_rows("positions", positions, n)
+            pos = _finite_rows("positions", positions, n, d)
             pos = np.mod(pos, L)
             pos[pos >= L] = 0.0
             return pos
@@ -396,7 +430,7 @@ class EDMDSimulation:
         order = np.argsort(-rad, kind="stable")
         tries = 200
         for _ in range(20):
-            u = rng.random((tries * n, 3))
+            u = rng.random((tries * n, d))
             placed, used = random_sequential_insertion(L, rad[order], tries, u)
             if used >= 0:
                 pos = np.empty_like(placed)
@@ -409,20 +443,22 @@ class EDMDSimulation:
         """Uniform random positions of the test particles outside every gas sphere (drawn
         again where one falls inside), or the given ones (checked)."""
         n_test = self.params.test_particles
+        d = self.params.dimension
         if positions is not None:
-            pos = np.mod(_finite_rows("tracer_positions", positions, n_test), L)
+            pos = np.mod(_finite_rows("tracer_positions", positions, n_test, d), L)
             pos[pos >= L] = 0.0
-            inside = ~outside_spheres(L, gas_pos, gas_rad, rad0, pos / L)
+            inside = ~outside_spheres(L, gas_pos, gas_rad, rad0, np.ascontiguousarray(
+                pos[:, :d] / L))
             if np.any(inside):
                 raise ValueError(f"tracer_positions: test particle {int(np.argmax(inside))} "
                                  "starts inside a gas sphere")
             return pos
-        pos = np.empty((n_test, 3))
+        pos = np.zeros((n_test, 3))
         todo = np.arange(n_test)
         for _ in range(1000):
-            u = rng.random((todo.size, 3))
+            u = rng.random((todo.size, d))
             ok = outside_spheres(L, gas_pos, gas_rad, rad0, u)
-            pos[todo[ok]] = u[ok] * L
+            pos[todo[ok], :d] = u[ok] * L
             todo = todo[~ok]
             if todo.size == 0:
                 return pos
@@ -662,34 +698,39 @@ class EDMDSimulation:
         ng = v.shape[0]
         v2 = np.einsum("ij,ij->i", v, v)
         e_gas = 0.5 * float(np.sum(st.mass[gas] * v2))
-        dof = 3 * (ng - 1) if (p.all_gas_tracers or ng == st.n) else 3 * ng
+        d = p.dimension
+        dof = d * (ng - 1) if (p.all_gas_tracers or ng == st.n) else d * ng
         t_md = 2.0 * e_gas / dof
         lam = float(st.g[G_LAMBDA])
+        # a2 = <v^4>/<v^4>_Maxwell - 1, <v^4>_Maxwell = (d+2)/d <v^2>^2 (3/5 = d/(d+2) for d = 3)
+        kurtosis = 0.6 if d == 3 else d / (d + 2.0)
         out = {
             "collisions_per_particle": self._collisions_per_particle(),
             "md_time": self.time,
             "physical_time": self.physical_time,
             "temperature_md": t_md,
             "temperature": t_md / lam ** 2,
-            "a2": 0.6 * float(np.mean(v2 ** 2)) / float(np.mean(v2)) ** 2 - 1.0,
+            "a2": kurtosis * float(np.mean(v2 ** 2)) / float(np.mean(v2)) ** 2 - 1.0,
             "rescale_factor": lam,
         }
         if st.n_test:
             out["temperature_ratio"] = (2.0 * self.tracer_kinetic_energy()
-                                        / (3 * st.n_test)) / t_md
+                                        / (d * st.n_test)) / t_md
         elif not p.all_gas_tracers:
             vt = st.vel[~gas]
             e_t = 0.5 * float(np.sum(st.mass[~gas] * np.einsum("ij,ij->i", vt, vt)))
-            out["temperature_ratio"] = (2.0 * e_t / (3 * vt.shape[0])) / t_md
-        grid = max(2, int((ng / 10.0) ** (1.0 / 3.0)))
-        out["occupancy_variance_ratio"] = float(occupancy_variance_ratio(pos[gas], st.L, grid))
+            out["temperature_ratio"] = (2.0 * e_t / (d * vt.shape[0])) / t_md
+        grid = max(2, int((ng / 10.0) ** (1.0 / d)))
+        layers = grid if d == 3 else 1
+        out["occupancy_variance_ratio"] = float(occupancy_variance_ratio(pos[gas], st.L, grid,
+                                                                         layers))
         out["occupancy_threshold"] = max(OCCUPANCY_THRESHOLD,
-                                         1.0 + 6.0 * math.sqrt(2.0 / (grid ** 3 - 1)))
+                                         1.0 + 6.0 * math.sqrt(2.0 / (grid ** d - 1)))
         k = 2.0 * math.pi / st.L
         amp = 0.0
-        for a in range(3):
+        for a in range(d):
             phase = np.exp(1j * k * pos[gas, a])
-            for b in range(3):
+            for b in range(d):
                 if b != a:
                     u = np.sum(v[:, b] * phase)
                     amp = max(amp, abs(u) / math.sqrt(ng * t_md))
@@ -711,8 +752,8 @@ def _tracer_per_gas_collision(p: EDMDParameters) -> float:
     Maxwellian collision-frequency ratio (paper Eq. (Upsilon-def))."""
     import theory
 
-    return 2.0 * p.tracers * float(
-        theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)) / p.gas_particles
+    return 2.0 * p.tracers * float(theory.upsilon(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio,
+                                                  dimension=p.dimension)) / p.gas_particles
 
 
 def expected_collisions(params: EDMDParameters) -> float:
@@ -856,11 +897,12 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
                                                                                np.int8)]),
                             np.concatenate([st.mass, np.full(nt, st.mass0)]),
                             np.concatenate([st.rad, np.full(nt, st.rad0)]), p.to_dict(),
-                            sim.seed, UNITS)
+                            sim.seed, units(p.dimension), dimension=p.dimension)
     if collision_log is not None:
         from .io import CollisionLogWriter
 
-        log = CollisionLogWriter(collision_log, p.to_dict(), sim.seed, UNITS, tracers=log_tracers)
+        log = CollisionLogWriter(collision_log, p.to_dict(), sim.seed, units(p.dimension),
+                                 tracers=log_tracers)
 
     def frame():
         pos, img = sim.positions()
@@ -924,16 +966,17 @@ def simulate(params: EDMDParameters, seed: int = 0, progress=None, trajectory=No
 
 def origin_mean_free_time(sim) -> float:
     """tau(0) = 1/nu(0) of the gas now (the time origin of ``msd_times``), in physical time
-    units: nu(0) = 4 sqrt(pi) n sigma^2 chi sqrt(T(0)/m), Eq. nut with the Enskog factor chi
-    (Carnahan-Starling at the packing fraction of the box) at the gas's temperature T(0)."""
+    units: nu(0) of Eq. nut (4 sqrt(pi) n sigma^2 chi sqrt(T(0)/m) for spheres, 2 sqrt(pi)
+    n sigma chi sqrt(T(0)/m) for disks) with the Enskog factor chi (Carnahan-Starling or
+    Henderson at the packing fraction of the box) at the gas's temperature T(0)."""
     import theory
 
-    from .parameters import carnahan_starling_chi
+    from .parameters import contact_value
 
     p = sim.params
-    chi = float(carnahan_starling_chi(p.packing_fraction))
+    chi = float(contact_value(p.packing_fraction, p.dimension))
     return 1.0 / float(theory.collision_frequency(p.density, sim.sample()["temperature"],
-                                                  chi=chi))
+                                                  chi=chi, dimension=p.dimension))
 
 
 def _time_run(sim, acc, take_sample, report, per_sample, box_clock) -> dict:
@@ -991,10 +1034,12 @@ def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
     ng = p.gas_particles
     nt = p.tracers
     dof = (ng - 1) if p.all_gas_tracers else ng
+    d = p.dimension
     int_sqrt_e = g[G_INT_SQRT_E] - g0[G_INT_SQRT_E]
-    # int sqrt(T_gas) dt with T_gas = 2 E_gas/(3 dof)
-    int_sqrt_t = math.sqrt(2.0 / (3.0 * dof)) * int_sqrt_e
-    nu_m = 4.0 * SQRT_PI * p.density
+    # int sqrt(T_gas) dt with T_gas = 2 E_gas/(d dof)
+    int_sqrt_t = math.sqrt(2.0 / (float(d) * dof)) * int_sqrt_e
+    # Eq. (nut) at T = 1, chi = 1: 4 sqrt(pi) n sigma^2 (spheres), 2 sqrt(pi) n sigma (disks)
+    nu_m = (4.0 if d == 3 else 2.0) * SQRT_PI * p.density
     out = {
         "density": p.density,
         "particles": int(p.particles),
@@ -1015,9 +1060,10 @@ def _scalars(sim, p, g0, c0, samples, wall, wall_prod):
         "wall_seconds": wall,
         "collisions_per_second": (d_gg + d_tg) / wall_prod if wall_prod > 0 else np.nan,
         "events_per_second": d_ev / wall_prod if wall_prod > 0 else np.nan,
-        # P V = (2/3) E + W/(3 t): Z = P/(n_tot T_kin) = 1 + W / (2 int E dt)
+        # P V = (2/d) E + W/(d t) (virial, W the sum of sigma_ij |dp| over the collisions):
+        # Z = P/(n_tot T_kin) = 1 + W / (2 int E dt) in any dimension
         "compressibility_factor": 1.0 + virial / (2.0 * int_e) if int_e > 0 else np.nan,
-        # counted gas-gas collisions per gas particle relative to 4 sqrt(pi) n sigma^2 sqrt(T/m)
+        # counted gas-gas collisions per gas particle relative to nu of Eq. (nut) (chi = 1)
         "gas_collision_frequency_ratio": (2.0 * d_gg / ng) / (nu_m * int_sqrt_t)
         if int_sqrt_t > 0 else np.nan,
         "collision_frequency_ratio": 1.0,
