@@ -3,7 +3,9 @@ and the one-figure picture of a run (``hcs-tracer inspect TRAJ.h5md --plot FILE.
 
 Everything here reads only a trajectory file (:func:`edmd.io.read_frames`) and,
 optionally, its collision log.  Units are the file's: sigma = m = 1, HCS time
-and temperature in the units of the run's start (``T_ref``).
+and temperature in the units of the run's start (``T_ref``).  The dimension d
+(3, or 2 for hard disks with z = 0) is the run's parameter ``dimension``; a
+temperature is m<|v|^2>/d.
 
 The rescaling factor of a frame.  Stored velocities are on the MD clock; the
 physical (HCS) velocity is v / Lambda with Lambda = d(HCS time)/d(MD time), a
@@ -25,7 +27,7 @@ import numpy as np
 
 from .io import GAS, TRACER, Trajectory, read_collision_log, read_frames
 
-__all__ = ["rescale_factors", "temperatures", "direction_changes", "tracer_msd",
+__all__ = ["rescale_factors", "temperatures", "dimension", "direction_changes", "tracer_msd",
            "reduced_speeds", "fourth_cumulant", "speed_distribution", "plot_run"]
 
 _PARALLEL = 1e-10   # 1 - cos(angle) below which two vectors count as parallel
@@ -72,6 +74,11 @@ def rescale_factors(traj: Trajectory) -> np.ndarray:
     return lam
 
 
+def dimension(traj: Trajectory) -> int:
+    """d of the run: its parameter ``dimension`` (a file without it holds spheres)."""
+    return int(traj.parameters.get("dimension", 3))
+
+
 def _groups(traj: Trajectory):
     """(gas, tracers) boolean masks; when every particle is a tracer (the tracer is a gas
     particle), the gas is every particle as well."""
@@ -81,13 +88,14 @@ def _groups(traj: Trajectory):
 
 
 def temperatures(traj: Trajectory, lam=None) -> dict:
-    """Physical kinetic temperatures m<|v|^2>/3 / Lambda^2 per frame: ``{"gas": (F,),
+    """Physical kinetic temperatures m<|v|^2>/d / Lambda^2 per frame: ``{"gas": (F,),
     "tracer": (F,)}`` (NaN where Lambda is); ``lam`` defaults to :func:`rescale_factors`."""
     lam = rescale_factors(traj) if lam is None else np.asarray(lam)
+    d = float(dimension(traj))
     e2 = traj.masses[None, :] * np.einsum("fni,fni->fn", traj.velocities, traj.velocities)
     out = {}
     for name, sel in zip(("gas", "tracer"), _groups(traj)):
-        out[name] = (e2[:, sel].mean(axis=1) / 3.0 / lam ** 2 if sel.any()
+        out[name] = (e2[:, sel].mean(axis=1) / d / lam ** 2 if sel.any()
                      else np.full(traj.n_frames, np.nan))
     return out
 
@@ -118,40 +126,51 @@ def reduced_speeds(traj: Trajectory, sel) -> np.ndarray:
     gas, _ = _groups(traj)
     v2 = np.einsum("fni,fni->fn", traj.velocities, traj.velocities)
     m = traj.masses[None, :]
-    t_gas = (m * v2)[:, gas].mean(axis=1) / 3.0
-    ratio = (m * v2)[:, sel].mean() / 3.0 / t_gas.mean()
+    d = float(dimension(traj))
+    t_gas = (m * v2)[:, gas].mean(axis=1) / d
+    ratio = (m * v2)[:, sel].mean() / d / t_gas.mean()
     t = t_gas * ratio
     return np.sqrt(v2[:, sel] * traj.masses[sel][None, :] / (2.0 * t[:, None])).ravel()
 
 
-def fourth_cumulant(c) -> float:
-    """a2 = (3/5) <c^4>/<c^2>^2 - 1 of a sample of speeds (0 for a Maxwellian, d = 3)."""
+def fourth_cumulant(c, dimension: int = 3) -> float:
+    """a2 = d/(d+2) <c^4>/<c^2>^2 - 1 of a sample of speeds (0 for a Maxwellian)."""
     c2 = np.asarray(c, dtype=float) ** 2
-    return float(0.6 * np.mean(c2 ** 2) / np.mean(c2) ** 2 - 1.0)
+    k = 0.6 if dimension == 3 else dimension / (dimension + 2.0)
+    return float(k * np.mean(c2 ** 2) / np.mean(c2) ** 2 - 1.0)
 
 
-def speed_distribution(c, a2=0.0):
-    """Maxwell speed density of c = v/v_th with the first Sonine correction (d = 3):
-    4 c^2 exp(-c^2) / sqrt(pi) * [1 + a2 S2(c^2)], S2(x) = x^2/2 - 5x/2 + 15/8."""
+def speed_distribution(c, a2=0.0, dimension: int = 3):
+    """Maxwell speed density of c = v/v_th with the first Sonine correction a2 S2(c^2):
+    d = 3, 4 c^2 exp(-c^2) / sqrt(pi), S2(x) = x^2/2 - 5x/2 + 15/8; d = 2, 2 c exp(-c^2),
+    S2(x) = x^2/2 - 2x + 1."""
     c = np.asarray(c, dtype=float)
     x = c * c
+    if dimension == 2:
+        return 2.0 * c * np.exp(-x) * (1.0 + a2 * (0.5 * x * x - 2.0 * x + 1.0))
     return 4.0 / math.sqrt(math.pi) * x * np.exp(-x) * (1.0 + a2 * (0.5 * x * x - 2.5 * x + 1.875))
 
 
 def _haff(traj: Trajectory, t, t0_gas):
     """Haff's law T(t)/T(0) = 1/(1 + zeta(0) t/2)^2 (Eq. HaffLaw) with zeta(0) = zeta/nu nu(0),
-    zeta/nu = ((1-alpha^2)/3)(1 + 3 a2/16) (theory.cooling_rate_sonine, a2 of van Noije & Ernst)
-    and the Enskog collision frequency nu(0) = 4 sqrt(pi) n sigma^2 chi sqrt(T(0)/m), chi the
-    Carnahan-Starling contact value at the packing fraction of the file's spheres."""
+    zeta/nu = ((1-alpha^2)/d)(1 + 3 a2/16) (theory.cooling_rate_sonine, a2 of van Noije & Ernst)
+    and the Enskog collision frequency nu(0) of Eq. (nut) (4 sqrt(pi) n sigma^2 chi sqrt(T(0)/m)
+    for spheres, 2 sqrt(pi) n sigma chi sqrt(T(0)/m) for disks), chi the Carnahan-Starling
+    (Henderson) contact value at the packing fraction of the file's spheres (disks)."""
     import theory
 
-    from .parameters import carnahan_starling_chi
+    from .parameters import contact_value
 
     p = traj.parameters
-    phi = math.pi / 6.0 * float(np.sum((2.0 * traj.radii) ** 3)) / float(np.prod(traj.box[0]))
-    chi = float(carnahan_starling_chi(phi))
-    nu0 = float(theory.collision_frequency(p["density"], t0_gas, chi=chi))
-    zeta = float(theory.cooling_rate_sonine(p["alpha"])) * nu0
+    d = dimension(traj)
+    if d == 3:
+        phi = math.pi / 6.0 * float(np.sum((2.0 * traj.radii) ** 3)) / float(np.prod(traj.box[0]))
+    else:  # the square's area, the first two edges
+        phi = math.pi / 4.0 * float(np.sum((2.0 * traj.radii) ** 2)) / float(np.prod(
+            traj.box[0][:2]))
+    chi = float(contact_value(phi, d))
+    nu0 = float(theory.collision_frequency(p["density"], t0_gas, chi=chi, dimension=d))
+    zeta = float(theory.cooling_rate_sonine(p["alpha"], dimension=d)) * nu0
     return 1.0 / (1.0 + 0.5 * zeta * t) ** 2, zeta, chi
 
 
@@ -232,7 +251,9 @@ def plot_run(path, output=None, *, tracers: int = 4, collision_log=None, dpi: in
     # (c) speed distributions
     ax = axes[0, 2]
     gas, trc = _groups(traj)
-    a2_theory = float(theory.hcs_fourth_cumulant(p["alpha"])) if "alpha" in p else float("nan")
+    d = dimension(traj)
+    a2_theory = (float(theory.hcs_fourth_cumulant(p["alpha"], dimension=d)) if "alpha" in p
+                 else float("nan"))
     edges = np.linspace(0.0, 3.6, 37)
     mid = 0.5 * (edges[1:] + edges[:-1])
     cc = np.linspace(0.0, 3.6, 200)
@@ -242,14 +263,14 @@ def plot_run(path, output=None, *, tracers: int = 4, collision_log=None, dpi: in
         sets.append(("tracers", trc, "C3", "s"))
     for name, sel, col, marker in sets:
         c = reduced_speeds(traj, sel)
-        a2 = fourth_cumulant(c)
+        a2 = fourth_cumulant(c, d)
         hist, _ = np.histogram(c, bins=edges, density=True)
         ok = hist > 0
         extra = f", theory {a2_theory:+.3f}" if name.startswith("gas") else ""
         ax.plot(mid[ok], hist[ok], marker, color=col, ms=3.5, mfc="none",
                 label=f"{name}: measured a2 = {a2:+.3f}{extra}")
-        ax.plot(cc, speed_distribution(cc, a2), "-", color=col, lw=1)
-    ax.plot(cc, speed_distribution(cc), "k--", lw=1, label="Maxwellian")
+        ax.plot(cc, speed_distribution(cc, a2, d), "-", color=col, lw=1)
+    ax.plot(cc, speed_distribution(cc, dimension=d), "k--", lw=1, label="Maxwellian")
     ax.plot([], [], "k-", lw=1, label="Maxwellian × (1 + a2 S2), measured a2")
     ax.set_yscale("log")
     ax.set_ylim(1e-4, 1.5)

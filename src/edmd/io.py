@@ -35,7 +35,16 @@ Trajectory layout (``H5MDWriter``)::
     /parameters                attrs: parameters (JSON) and one attribute per
                                scalar parameter, seed, units (JSON),
                                package_version, created, command, box_length,
-                               n_particles, n_tracers, status
+                               n_particles, n_tracers, dimension, status
+
+Hard disks (run parameter ``dimension`` = 2, also the attribute ``dimension`` of
+``/parameters``): MDAnalysis reads only 3-D H5MD boxes (it refuses a box
+``dimension`` other than 3), so a disk trajectory is written as the same 3-D file:
+box ``dimension`` = 3, edges (L, L, L) (the third edge equal to the square's side,
+so that no periodic image along z comes closer than L and every MDAnalysis
+neighbour search accepts the cutoffs it would in the plane), every z, z image and
+v_z exactly 0.  Quantities normalised by the box volume must use the area L^2
+(the product of the first two edges) instead.
 
 Tracer k of a collision log is the k-th particle (in index order) whose
 species is 1.  ``status`` is "writing" while the writer has the file open,
@@ -221,12 +230,17 @@ class H5MDWriter(_AppendingFile):
         The run's seed.
     units : dict
         The unit system, e.g. ``{"length": "sigma", "mass": "m", "time": ...}``.
+    dimension : 3 or 2
+        2: hard disks in the plane z = 0 (module docstring): every frame's z, z image
+        and v_z must be 0.
 
     Use as a context manager; ``write_frame`` appends and flushes one frame.
     """
 
     def __init__(self, path, box_length, species, masses, radii, parameters: dict,
-                 seed: int, units: dict):
+                 seed: int, units: dict, dimension: int = 3):
+        if dimension not in (2, 3):
+            raise ValueError(f"dimension must be 2 or 3, got {dimension!r}")
         species = np.asarray(species)
         if species.ndim != 1 or species.shape[0] < 1:
             raise ValueError(f"species must be a non-empty 1-d array, got shape {species.shape}")
@@ -250,6 +264,7 @@ class H5MDWriter(_AppendingFile):
         self.path = str(path)
         self.n_particles = n
         self.box_edges = edges
+        self.dimension = int(dimension)
         self._f = h5py.File(self.path, "w")
         f = self._f
         try:
@@ -293,6 +308,7 @@ class H5MDWriter(_AppendingFile):
             params.attrs["box_length"] = edges
             params.attrs["n_particles"] = n
             params.attrs["n_tracers"] = int(np.count_nonzero(species == TRACER))
+            params.attrs["dimension"] = np.int32(dimension)
             self._start_status(params.attrs)
             f.flush()
         except BaseException:
@@ -328,6 +344,9 @@ class H5MDWriter(_AppendingFile):
                 raise ValueError(f"{name} must have shape ({n}, 3), got {arr.shape}")
         if not np.issubdtype(images.dtype, np.integer):
             raise ValueError(f"images must be an integer array, got dtype {images.dtype}")
+        if self.dimension == 2 and (np.any(positions[:, 2] != 0) or np.any(images[:, 2] != 0)
+                                    or np.any(velocities[:, 2] != 0)):
+            raise ValueError("hard disks: every z, z image and v_z must be 0 (the plane z = 0)")
         if not (np.all(positions >= 0.0) and np.all(positions < self.box_edges)):
             raise ValueError("positions must be wrapped into [0, box_length) "
                              f"(found range [{positions.min()}, {positions.max()}])")
@@ -486,7 +505,8 @@ def describe(path) -> dict:
     frames), ``frames_partial`` (1 if an element holds one more, unfinished
     frame), ``particles``, ``species`` (per species: ``count`` and the distinct
     ``masses`` and ``radii``), ``n_tracers``, ``md_time`` and ``physical_time``
-    ([first, last] frame; None without frames), ``box``, ``critical_length``
+    ([first, last] frame; None without frames), ``box``, ``dimension`` (2 for hard
+    disks in the plane z = 0, 3 otherwise), ``critical_length``
     and ``box_over_critical_length`` (L_c of the shear instability from alpha
     and density, :func:`theory.critical_length`; None when the parameters lack
     them), ``parameters``, ``seed``, ``units``, ``package_version``,
@@ -514,6 +534,7 @@ def describe(path) -> dict:
         box = np.broadcast_to(np.asarray(box, dtype=np.float64), (3,))
         lc = _critical_length(parameters)
         status = _status(a)
+        d = int(a.get("dimension", (parameters or {}).get("dimension", 3)))
         return {
             "kind": "trajectory", "path": str(path), "status": status,
             "complete": status == STATUS_COMPLETE, "frames": int(n),
@@ -523,7 +544,7 @@ def describe(path) -> dict:
             "steps": [int(t["position/step"][0]), int(t["position/step"][n - 1])] if n else None,
             "md_time": span(_PARTICLES + "/position/time"),
             "physical_time": span(_PHYSICAL_TIME),
-            "box": box.tolist(), "critical_length": lc,
+            "box": box.tolist(), "dimension": d, "critical_length": lc,
             "box_over_critical_length": float(box.max() / lc) if lc else None,
             "parameters": parameters, "seed": seed, "units": units, "package_version": pkg,
             "created": _text(a.get("created")), "command": _text(a.get("command")),
@@ -536,14 +557,17 @@ def describe(path) -> dict:
 
 
 def _critical_length(parameters: dict):
-    """L_c in sigma from the run's alpha and density (None when not both are there)."""
+    """L_c in sigma from the run's alpha, density and dimension (None when alpha or density
+    is missing; a run without ``dimension`` holds spheres)."""
     import math
 
     import theory
 
     try:
         alpha, density = float(parameters["alpha"]), float(parameters["density"])
-        lc = float(theory.critical_length(alpha)) * float(theory.mean_free_path(density))
+        d = int(parameters.get("dimension", 3))
+        lc = float(theory.critical_length(alpha, dimension=d)) * float(
+            theory.mean_free_path(density, dimension=d))
     except (KeyError, TypeError, ValueError):
         return None
     return lc if math.isfinite(lc) else None

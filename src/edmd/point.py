@@ -17,7 +17,7 @@ from analysis import ReplicaEnsemble, ReplicaResult
 from analysis.ensemble import msd_time_units, run_summary
 
 from .parameters import EDMDParameters
-from .simulation import UNITS, expected_collisions, simulate
+from .simulation import expected_collisions, simulate, units as run_units
 
 __all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag", "point_parameters",
            "particles_for_box_fraction", "STABLE_BOX_FRACTION"]
@@ -25,6 +25,12 @@ __all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag", "point_p
 # the units of the time run's keys (msd_time_grid, msd_time), in "units"
 MSD_TIME_UNITS = msd_time_units("nu of Eq. nut with the Enskog chi of Carnahan-Starling at the "
                                 "gas's temperature then, edmd.simulation.origin_mean_free_time")
+DISK_MSD_TIME_UNITS = msd_time_units("nu of Eq. nut (d = 2) with the Enskog chi of Henderson at "
+                                     "the gas's temperature then, "
+                                     "edmd.simulation.origin_mean_free_time")
+#: The unit of the summary's lengths, by dimension (Eq. eleM with chi = 1).
+SUMMARY_LENGTH = {3: "ell = 1/(sqrt2 pi n sigma^2) for mean_free_path(s)",
+                  2: "ell = 1/(2 sqrt2 n sigma) for mean_free_path(s)"}
 
 # Box edge as a fraction of L_c chosen by default for EDMD cross-checks: well
 # below the shear instability (its growth rate vanishes at L_c, so 0.6 L_c
@@ -32,32 +38,36 @@ MSD_TIME_UNITS = msd_time_units("nu of Eq. nut with the Enskog chi of Carnahan-S
 STABLE_BOX_FRACTION = 0.6
 
 
-def default_max_lag(alpha, alpha0, mass_ratio, size_ratio) -> int:
-    """K with Omega^K <= 1e-4 (theory Omega), clipped to 16..64 (64 where Omega >= 1): fewer lags
-    than DSMC's, as every particle may be a tracer and each one keeps K lag sums."""
+def default_max_lag(alpha, alpha0, mass_ratio, size_ratio, *, dimension=3) -> int:
+    """K with Omega^K <= 1e-4 (theory Omega in ``dimension``), clipped to 16..64 (64 where
+    Omega >= 1): fewer lags than DSMC's, as every particle may be a tracer and each one keeps
+    K lag sums."""
     import theory
 
-    omega = float(theory.perseverance(alpha, alpha0, mass_ratio, size_ratio))
+    omega = float(theory.perseverance(alpha, alpha0, mass_ratio, size_ratio,
+                                      dimension=dimension))
     return int(min(64, max(16, theory.series_length(omega, 1e-4))))
 
 
-def particles_for_box_fraction(alpha, density, box_fraction, max_particles, min_particles):
+def particles_for_box_fraction(alpha, density, box_fraction, max_particles, min_particles,
+                               dimension=3):
     """N for a box L = box_fraction * L_c(alpha) (capped to [min, max] particles).
 
     L_c is the shear-instability length in units of the mean free path
-    l = 1/(sqrt2 pi n sigma^2); it is infinite for alpha = 1, where the cap
-    decides.  A box well below L_c keeps the gas in the HCS (no vortices or
+    l (Eq. eleM: 1/(sqrt2 pi n sigma^2) for spheres, 1/(2 sqrt2 n sigma) for disks); it is
+    infinite for alpha = 1, where the cap decides.  A box well below L_c keeps the gas in the HCS (no vortices or
     clusters) while holding as many particles as the cap allows.
     Returns (N, L, L/l, L/L_c); raises ValueError if even ``min_particles``
     would fill a box of at least L_c (the caller adds what to change).
     """
     import theory
 
-    ell = float(theory.mean_free_path(density))
-    lc = float(theory.critical_length(alpha)) * ell
-    n_target = density * (box_fraction * lc) ** 3 if math.isfinite(lc) else math.inf
+    d = dimension
+    ell = float(theory.mean_free_path(density, dimension=d))
+    lc = float(theory.critical_length(alpha, dimension=d)) * ell
+    n_target = density * (box_fraction * lc) ** d if math.isfinite(lc) else math.inf
     n = int(min(max(n_target, min_particles), max_particles))
-    box = (n / density) ** (1.0 / 3.0)
+    box = (n / density) ** (1.0 / d)
     if box >= lc:
         raise ValueError(
             f"EDMD box L = {box:.1f} sigma would exceed the shear-instability length "
@@ -80,16 +90,19 @@ def point_parameters(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, density,
     ...); max_lag defaults to :func:`default_max_lag`, msd_max_collisions to 2 K.
     """
     fields = {k: v for k, v in fields.items() if v is not None}
+    dimension = fields.get("dimension", 3)
     if "gas_particles" not in fields:
         fields["gas_particles"], *_ = particles_for_box_fraction(
-            alpha, density, box_fraction, max_gas_particles, min_gas_particles)
+            alpha, density, box_fraction, max_gas_particles, min_gas_particles, dimension)
     if tracers_per_gas is not None:
         if "tracers" in fields:
             raise ValueError("give tracers or tracers_per_gas, not both")
         fields["tracers"] = int(round(tracers_per_gas * fields["gas_particles"]))
     if "max_lag" not in fields:
-        EDMDParameters(alpha, alpha0, mass_ratio, size_ratio)  # the message names the point
-        fields["max_lag"] = default_max_lag(alpha, alpha0, mass_ratio, size_ratio)
+        # the message names the point
+        EDMDParameters(alpha, alpha0, mass_ratio, size_ratio, dimension=dimension)
+        fields["max_lag"] = default_max_lag(alpha, alpha0, mass_ratio, size_ratio,
+                                            dimension=dimension)
     fields.setdefault("msd_max_collisions", 2 * fields["max_lag"])
     return EDMDParameters(alpha, alpha0, mass_ratio, size_ratio, density=density,
                           tracer_collisions=-(-int(tracer_collisions) // int(replicas)), **fields)
@@ -139,7 +152,8 @@ def summarise(params: EDMDParameters, results, *, seed: int, wall_seconds=None,
 
     ``results``: the replicas' :class:`analysis.ReplicaResult` in replica order.
     Lengths are reported in units of the Maxwell mean free path of the gas
-    ell = 1/(sqrt2 pi n sigma^2), as DSMC does (``mean_free_path_sigma`` keeps sigma).
+    ell (Eq. eleM: 1/(sqrt2 pi n sigma^2) for spheres, 1/(2 sqrt2 n sigma) for disks), as
+    DSMC does (``mean_free_path_sigma`` keeps sigma).
     ``theory``: the closed forms of the point (default :func:`theory_record` of
     :func:`theory.point_summary`).
     """
@@ -150,9 +164,9 @@ def summarise(params: EDMDParameters, results, *, seed: int, wall_seconds=None,
     ell = p.mean_free_path
     if tracer_collisions_requested is None:
         tracer_collisions_requested = p.tracer_collisions * len(results)
-    units = dict(UNITS, summary_length="ell = 1/(sqrt2 pi n sigma^2) for mean_free_path(s)")
+    units = dict(run_units(p.dimension), summary_length=SUMMARY_LENGTH[p.dimension])
     if p.msd_times is not None:
-        units.update(MSD_TIME_UNITS)
+        units.update(MSD_TIME_UNITS if p.dimension == 3 else DISK_MSD_TIME_UNITS)
     out = run_summary("edmd", p, d, seed=seed,
                       tracer_collisions_requested=tracer_collisions_requested, units=units,
                       leave_out=_NOT_AVERAGED)
@@ -200,11 +214,12 @@ def theory_record(p: EDMDParameters, base: dict | None = None) -> dict:
     ``hcs-tracer theory --json`` object), plus the HCS numbers EDMD measures."""
     import theory
 
-    rec = dict(theory.point_summary(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)
+    d = dict(dimension=p.dimension)
+    rec = dict(theory.point_summary(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio, **d)
                if base is None else base)
-    a2 = float(theory.hcs_fourth_cumulant(p.alpha))
+    a2 = float(theory.hcs_fourth_cumulant(p.alpha, **d))
     rec["a2"] = a2
-    rec["cooling_rate"] = float(theory.cooling_rate_sonine(p.alpha))
+    rec["cooling_rate"] = float(theory.cooling_rate_sonine(p.alpha, **d))
     rec["cooling_rate_counted"] = rec["cooling_rate"] / (1.0 - a2 / 16.0)
-    rec["critical_length_over_mean_free_path"] = float(theory.critical_length(p.alpha))
+    rec["critical_length_over_mean_free_path"] = float(theory.critical_length(p.alpha, **d))
     return rec

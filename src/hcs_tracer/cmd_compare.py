@@ -80,7 +80,7 @@ def add_parser(subparsers):
                    help="EDMD requested tracer collisions over all replicas (default: "
                         f"{EDMD_COLLISIONS_PER_TRACER} per tracer, at least 2(K+1))")
     g.add_argument("--density", type=float, default=0.01, metavar="n",
-                   help="EDMD gas number density n sigma^3 (default 0.01)")
+                   help="EDMD gas number density n sigma^d (n sigma^2 for disks; default 0.01)")
     g.add_argument("--particles", type=int, default=None, metavar="N",
                    help="EDMD spheres per replica (default: a box well below the shear-"
                         "instability size L_c, as validation/edmd_vs_dsmc.py chooses it, at most "
@@ -92,7 +92,8 @@ def add_parser(subparsers):
     g.add_argument("--no-edmd", action="store_true", help="theory and DSMC only")
     p.add_argument("--max-lag", type=int, default=None, metavar="K",
                    help="lags k = 1..K of <r1.rk> for both simulators (default: from Omega, "
-                        "16..64, as hcs-tracer edmd; with --dimension 2, as hcs-tracer dsmc)")
+                        "16..64, as hcs-tracer edmd; with --dimension 2 --no-edmd, as "
+                        "hcs-tracer dsmc)")
     p.add_argument("--plot", metavar="PATH",
                    help="write a figure of c_k against k (log axis): theory, DSMC, EDMD (PNG "
                         "unless PATH names another matplotlib format)")
@@ -106,14 +107,14 @@ def add_parser(subparsers):
 
 def lag_of(args, alpha0, dimension=3) -> int:
     """K for both simulators: --max-lag, else EDMD's default (EDMD's memory bounds K); for
-    disks (DSMC only) DSMC's default."""
+    disks without EDMD (--no-edmd) DSMC's default."""
     point = (args.alpha, alpha0, args.mass_ratio, args.size_ratio)
     if args.max_lag is not None:
         k = args.max_lag
-    elif dimension == 3:
+    elif dimension == 3 or not args.no_edmd:
         from edmd import default_max_lag
 
-        k = default_max_lag(*point)
+        k = default_max_lag(*point, dimension=dimension)
     else:
         from dsmc import default_max_lag
 
@@ -151,11 +152,14 @@ def edmd_particles(args) -> int:
 
     if args.particles is not None:
         return args.particles
+    dimension = parse_dimension(args.dimension)
     if not (math.isfinite(args.density) and args.density > 0):
-        raise UsageError(f"--density must be a finite number > 0; got {args.density:g}")
+        raise UsageError(f"--density (n sigma^{dimension}) must be a finite number > 0; got "
+                         f"{args.density:g}")
     try:
         n, _, _, box_over_lc = particles_for_box_fraction(
-            args.alpha, args.density, STABLE_BOX_FRACTION, EDMD_MAX_PARTICLES, EDMD_MIN_PARTICLES)
+            args.alpha, args.density, STABLE_BOX_FRACTION, EDMD_MAX_PARTICLES, EDMD_MIN_PARTICLES,
+            dimension)
     except ValueError as exc:
         raise UsageError(f"{exc}: use a lower --density (or give --particles)") from None
     # The floor on N can push the box towards L_c (dense gas, small alpha), where the
@@ -188,7 +192,7 @@ def build_edmd_parameters(args, max_lag):
     edmd_args = cmd_edmd.add_parser(argparse.ArgumentParser().add_subparsers()).parse_args(
         ["--alpha", repr(args.alpha)])
     for name in ("alpha0", "mass_ratio", "size_ratio", "replicas", "seed", "workers", "density",
-                 "tc", "allow_unstable"):
+                 "tc", "allow_unstable", "dimension"):
         setattr(edmd_args, name, getattr(args, name))
     edmd_args.particles = particles
     edmd_args.tracer_collisions = requested
@@ -272,9 +276,6 @@ def run(args) -> int:
 
     alpha0 = check_point_and_run(args)
     dimension = parse_dimension(args.dimension)
-    if dimension == 2 and not args.no_edmd:
-        raise UsageError("--dimension 2: EDMD of hard disks is not available; add --no-edmd to "
-                         "compare the theory with DSMC of disks")
     if args.replicas < 2:
         raise UsageError(f"--replicas must be >= 2 (standard errors are jackknife estimates "
                          f"over replicas); got {args.replicas}")

@@ -1,8 +1,8 @@
 """``hcs-tracer edmd``: event-driven MD of the HCS with tracers, one point.
 
 Runs ``--replicas`` independent event-driven simulations of inelastic hard
-spheres in a periodic box (velocities rescaled now and then, physical HCS
-time kept) and reports the same measures as ``hcs-tracer dsmc``: c_k,
+spheres in a periodic cube (``--dimension 2``: hard disks in a periodic square)
+(velocities rescaled now and then, physical HCS time kept) and reports the same measures as ``hcs-tracer dsmc``: c_k,
 c_{k+1}/c_k, MSD per collision, free paths, velocity ratios, T0/T and a2 with
 jackknife standard errors, plus the EDMD diagnostics (pressure, collision
 frequency, cooling rate, clustering).  Same ``--seed``: bit-identical results.
@@ -30,9 +30,11 @@ def add_parser(subparsers):
                       collisions_help="requested tracer collisions over all replicas (default 1e6); "
                                       "each tracer counts exactly Q = per-replica // tracers of them")
     p.add_argument("--particles", type=int, default=4000, metavar="N",
-                   help="spheres in the box per replica: gas + real tracers (default 4000)")
+                   help="spheres (disks) in the box per replica: gas + real tracers "
+                        "(default 4000)")
     p.add_argument("--density", type=float, default=0.01, metavar="n",
-                   help="gas number density n sigma^3 (default 0.01)")
+                   help="gas number density n sigma^d: n sigma^3 for spheres, n sigma^2 (per "
+                        "unit area) for disks (default 0.01)")
     p.add_argument("--tracer-model", choices=("test", "real"), default=None,
                    help="test: test particles the gas does not feel (default for a tracer unlike "
                         "the gas); real: tracer spheres in the box (default for the equal tracer: "
@@ -89,11 +91,10 @@ def build_parameters(args):
     from edmd import EDMDParameters, default_max_lag
 
     alpha0 = check_point_and_run(args)
-    if parse_dimension(args.dimension) == 2:
-        raise UsageError("--dimension 2: EDMD of hard disks is not available; hard disks run by "
-                         "DSMC (hcs-tracer dsmc --dimension 2, or compare --dimension 2 --no-edmd)")
+    dimension = parse_dimension(args.dimension)
     if not (math.isfinite(args.density) and args.density > 0):
-        raise UsageError(f"--density must be a finite number > 0; got {args.density:g}")
+        raise UsageError(f"--density (n sigma^{dimension}) must be a finite number > 0; got "
+                         f"{args.density:g}")
     if args.particles < 2:
         raise UsageError(f"--particles must be >= 2; got {args.particles}")
     if args.trajectory is not None and not (args.frame_interval and args.frame_interval > 0):
@@ -105,7 +106,7 @@ def build_parameters(args):
     total = parse_count(args.tracer_collisions)
     per_replica = -(-total // args.replicas)
     max_lag = args.max_lag if args.max_lag is not None else default_max_lag(
-        args.alpha, alpha0, args.mass_ratio, args.size_ratio)
+        args.alpha, alpha0, args.mass_ratio, args.size_ratio, dimension=dimension)
     if max_lag < 1:
         raise UsageError(f"--max-lag must be >= 1; got {max_lag}")
     msd = args.msd_max_collisions if args.msd_max_collisions is not None else 2 * max_lag
@@ -115,7 +116,7 @@ def build_parameters(args):
                   equilibration=args.equilibration, cell_size=args.cell_size,
                   rescale_fraction=args.rescale_fraction, tc=args.tc,
                   allow_unstable=args.allow_unstable, max_lag=max_lag, msd_max_collisions=msd,
-                  msd_times=msd_times)
+                  msd_times=msd_times, dimension=dimension)
     try:
         if args.tracers is None:
             params = EDMDParameters.from_fraction(
@@ -219,7 +220,7 @@ def check_physical_time(params) -> None:
     import theory
     from edmd.parameters import LOG_FLOAT_MAX, time_run_collisions
 
-    zeta = float(theory.cooling_rate_sonine(params.alpha))
+    zeta = float(theory.cooling_rate_sonine(params.alpha, dimension=params.dimension))
     timed = 0.0 if params.msd_times is None else time_run_collisions(params)
     s = params.equilibration + timed + counted_collisions_per_particle(params)
     if zeta * s > LOG_FLOAT_MAX:
@@ -249,7 +250,7 @@ def trajectory_frames(params, frame_interval: float, frame_clock: str) -> float:
     p = params
     counted = counted_collisions_per_particle(p)
     tau = p.mean_free_time / math.sqrt(p.rescale_fraction)
-    zeta = float(theory.cooling_rate_sonine(p.alpha))
+    zeta = float(theory.cooling_rate_sonine(p.alpha, dimension=p.dimension))
     if frame_clock == "md" or zeta <= 0:
         return 1.0 + counted * tau / frame_interval
     try:
@@ -310,13 +311,15 @@ EDMD_ROWS = (
 def format_summary(out: dict, terms: int = 5) -> str:
     from .report import format_summary as _format
 
+    d = out.get("dimension", 3)
     header = [
-        f"EDMD  alpha={out['alpha']:g} alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
+        f"EDMD  {'hard disks, ' if d == 2 else ''}alpha={out['alpha']:g} "
+        f"alpha0={out['alpha0']:g} m0/m={out['mass_ratio']:g} "
         f"sigma0/sigma={out['size_ratio']:g}  seed={out['seed']}",
         f"  {out['replicas']} replicas, {out['tracer_collisions']:,} counted tracer collisions "
         f"({out.get('collisions_per_tracer', '?')} per tracer); "
         f"N={out['particles']} ({out['tracers']} {out.get('tracer_model', 'real')} tracers), "
-        f"n sigma^3={out['density']:g}, "
+        f"n sigma^{d}={out['density']:g}, "
         f"L={out['box_length']:.1f} (L_c={out['critical_length']:.1f}), cell {out['cell_size']:.2f}",
     ]
     footer = []

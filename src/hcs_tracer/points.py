@@ -88,12 +88,8 @@ def edmd_task(params, replicas: int, **task_options):
 
 
 def run_units(method, params) -> dict:
-    """The units a run file of this point records (DSMC's depend on the dimension)."""
-    if method == "dsmc":
-        from dsmc import units
-
-        return units(params.dimension)
-    return importlib.import_module(method).UNITS
+    """The units a run file of this point records (they depend on the dimension)."""
+    return importlib.import_module(method).units(params.dimension)
 
 
 def write_replica(store, i, replica_seed, result):
@@ -177,8 +173,6 @@ def edmd_point(params, replicas: int = 10, seed: int = 1, *, workers=None, quiet
     ``output``: HDF5 run file, one group per replica written as it finishes
     (accumulator, scalars and the diagnostic time series under ``series``).
     """
-    from edmd import UNITS
-
     files = {key: task_options[key] for key in EDMD_FILES if task_options.get(key)}
     temps = {key: temporary_path(path) for key, path in files.items()}
     task, total = edmd_task(params, replicas, **(task_options | temps))
@@ -186,7 +180,7 @@ def edmd_point(params, replicas: int = 10, seed: int = 1, *, workers=None, quiet
     t0 = _time.perf_counter()
     try:
         with replica_store(output, method="edmd", parameters=params.to_dict(), seed=seed,
-                           replicas=replicas, units=UNITS, command=command,
+                           replicas=replicas, units=run_units("edmd", params), command=command,
                            write=write_replica) as (store, write):
             def on_result(i, result):
                 if write is not None:
