@@ -1283,7 +1283,7 @@ def test_point_parameters_size_a_test_particle_point():
 
 def test_too_dilute_a_gas_is_refused_before_any_work():
     # n sigma^3 = 1e-300 never returned (box 1e100 sigma); the bound is 1e-4
-    with pytest.raises(ValueError, match=r"density=1e-05 is below 0.0001: the mean free path "
-                                         r"\(2.25e\+04 sigma\)"):
+    with pytest.raises(ValueError, match=r"density=1e-05 \(n sigma\^3\) is below 0.0001: the mean "
+                                         r"free path \(2.25e\+04 sigma\)"):
         EDMDParameters(alpha=0.9, alpha0=0.9, density=1e-5)
     assert EDMDParameters(alpha=0.9, alpha0=0.9, density=1e-4).density == 1e-4

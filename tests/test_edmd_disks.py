@@ -42,8 +42,9 @@ def test_disk_parameters_follow_the_two_dimensional_formulas():
     assert p.mean_free_time == pytest.approx(1 / (2 * math.sqrt(math.pi) * 0.01), rel=1e-14)
     # L_c/l of disks at alpha = 0.9 (theory.critical_length, docs/theory.md): 23.36
     assert p.critical_length / p.mean_free_path == pytest.approx(23.36, abs=0.01)
-    # cells of about 1/4 disk each: w = (0.25/n)^(1/2) = 5 sigma, a square grid
-    m = int(p.box_length / 5.0)
+    # cells of about 2 disks each: w = (2/n)^(1/2) = 14.14 sigma, a square grid of 31^2
+    m = int(p.box_length / math.sqrt(2 / 0.01))
+    assert m == 31
     assert p.resolved_cell_size() == pytest.approx(p.box_length / m, rel=1e-14)
     # real tracer disks of twice the diameter fill sigma0^2 = 4 times the area
     q = _disks(mass_ratio=2.0, size_ratio=2.0, tracers=100, tracer_model="real")
@@ -94,8 +95,14 @@ def test_disks_stay_in_the_plane_on_a_square_grid():
     sim.check_overlaps()
     s = sim.sample()
     # two degrees of freedom: T = m<v^2>/2 over the gas (one removed with the momentum)
-    v2 = np.sum(st.vel ** 2)
-    assert s["temperature_md"] == pytest.approx(v2 / (2 * (p.gas_particles - 1)), rel=1e-12)
+    v2 = np.sum(st.vel ** 2, axis=1)
+    assert s["temperature_md"] == pytest.approx(v2.sum() / (2 * (p.gas_particles - 1)),
+                                                rel=1e-12)
+    # a2 = <v^4>/<v^4>_Maxwell - 1 with <v^4>_Maxwell = 2 <v^2>^2 in the plane
+    assert s["a2"] == pytest.approx(np.mean(v2 ** 2) / (2 * np.mean(v2) ** 2) - 1, abs=1e-12)
+    vt2 = np.sum(st.tracer_vel ** 2)
+    assert s["temperature_ratio"] == pytest.approx(2.0 * vt2 / (2 * 500) / s["temperature_md"],
+                                                   rel=1e-12)   # m0 = 2: m0 v^2 / d
 
 
 def test_elastic_disks_conserve_energy_and_never_overlap():
@@ -185,7 +192,6 @@ def test_elastic_disks_collision_frequency_free_path_and_pressure_match_henderso
     assert s["compressibility_factor"] - 1 == pytest.approx(math.pi / 2 * n * chi, rel=0.02)
     assert acc.estimate("mean_free_path") == pytest.approx(1 / (2 * math.sqrt(2) * n * chi),
                                                            rel=0.01)
-    assert abs(s["a2"]) < 0.01
     assert s["rescales"] == 0
 
 
@@ -208,19 +214,23 @@ def test_disk_cooling_rate_per_collision_matches_sonine_theory(alpha):
 def test_haff_law_of_disks_in_physical_time_with_the_enskog_cooling_rate():
     # T(t) = T(0)/(1 + zeta(0) t/2)^2: T^(-1/2) is linear in the physical time with slope
     # zeta(T)/(2 sqrt T) = (zeta/nu)(2 sqrt(pi) n sigma chi)/2, zeta/nu of van Noije & Ernst
-    # (d = 2) and chi of Henderson: the theory's numbers, none measured.
-    p = _disks(alpha=0.8, alpha0=0.8, density=0.02, tracer_collisions=120_000,
+    # (d = 2) and chi of Henderson: the theory's numbers, none measured.  T falls by e^-20
+    # over the run; the fit weighs every decade alike (relative residuals), so the slope
+    # averages the cooling over the whole run.
+    n = 0.01
+    p = _disks(alpha=0.8, alpha0=0.8, density=n, tracer_collisions=120_000,
                equilibration=2.0, sample_interval=2.0, max_lag=2, msd_max_collisions=2)
     res = simulate(p, seed=4)
     t = res.series["physical_time"]
     y = res.series["temperature"] ** -0.5
-    assert res.scalars["rescales"] >= 3
-    coef = np.polyfit(t, y, 1)
-    assert np.max(np.abs(y - np.polyval(coef, t))) < 0.01 * (y[-1] - y[0])
+    assert res.scalars["rescales"] >= 3 and y[-1] / y[0] > 1e4
+    coef = np.polyfit(t, y, 1, w=1 / y)
+    # each sample's T of 1000 disks fluctuates by sqrt(2/(d N)) = 3 %, T^(-1/2) by 1.6 %
+    assert np.max(np.abs(y / np.polyval(coef, t) - 1)) < 0.06
     zeta_nu = float(theory.cooling_rate_sonine(0.8, dimension=2))
-    chi = float(henderson_chi(math.pi * 0.02 / 4))
-    slope = 0.5 * zeta_nu * 2 * math.sqrt(math.pi) * 0.02 * chi
-    assert coef[0] == pytest.approx(slope, rel=0.03)
+    chi = float(henderson_chi(math.pi * n / 4))
+    slope = 0.5 * zeta_nu * 2 * math.sqrt(math.pi) * n * chi
+    assert coef[0] == pytest.approx(slope, rel=0.02)
 
 
 @pytest.mark.slow
@@ -291,3 +301,53 @@ def test_simulate_writes_a_disk_trajectory(tmp_path):
     assert frames.n_frames >= 2 and frames.positions.shape[1] == 250
     assert np.all(frames.positions[..., 2] == 0) and np.all(frames.velocities[..., 2] == 0)
     assert "disk" in frames.units["length"]
+
+
+# ------------------------------------------------------------- EDMD against DSMC
+def _dsmc_of_disks(mass_ratio):
+    from hcs_tracer.points import dsmc_point
+
+    return dsmc_point(0.8, 0.8, mass_ratio, 1.0, tracer_collisions=5_000_000, replicas=10,
+                      seed=5, workers=1, dimension=2, max_lag=8, msd_max_collisions=16,
+                      gas_particles=2000)
+
+
+def _edmd_of_disks(mass_ratio, density, collisions, replicas):
+    from edmd import point_parameters
+    from hcs_tracer.points import edmd_point
+
+    p = point_parameters(0.8, 0.8, mass_ratio, 1.0, density=density,
+                         tracer_collisions=collisions, replicas=replicas, max_lag=8,
+                         msd_max_collisions=16, dimension=2, box_fraction=0.45,
+                         tracers_per_gas=None if mass_ratio == 1 else 1.0)
+    assert p.dimension == 2 and p.box_length < 0.46 * p.critical_length
+    out = edmd_point(p, replicas=replicas, seed=5, workers=1)
+    assert not out["clustering_warning"]
+    return np.array(out["ratios"][:4]), np.array(out["ratios_se"][:4])
+
+
+@pytest.mark.slow
+def test_dilute_edmd_of_disks_agrees_with_dsmc_of_disks_for_the_equal_tracer():
+    # alpha = alpha0 = 0.8, every gas disk a tracer, n sigma^2 = 0.01 (phi = 0.008), 10
+    # replicas: c2/c1 ... c5/c4 against DSMC of disks (the n -> 0 limit) within 4 combined SE
+    # (measured: 0.2756(6), 0.3059(22), 0.335(6), 0.354(27) against 0.2761(8), 0.3028(29),
+    # 0.307(8), 0.346(25))
+    got, se = _edmd_of_disks(1.0, 0.01, 5_000_000, 10)
+    dsmc = _dsmc_of_disks(1.0)
+    ref, ref_se = np.array(dsmc["ratios"][:4]), np.array(dsmc["ratios_se"][:4])
+    assert np.all(np.abs(got - ref) < 4 * np.hypot(se, ref_se)), (got, se, ref, ref_se)
+
+
+@pytest.mark.slow
+def test_edmd_of_disks_extrapolated_to_no_density_agrees_with_dsmc_for_m0_2m():
+    # m0/m = 2 (test particles): at finite density c2/c1 sits above DSMC by O(n) (+0.0084 at
+    # n sigma^2 = 0.01, +0.0039 at 0.005, +0.0022 at 0.0025), so the ratios of n = 0.005 and
+    # 0.0025 are extrapolated linearly to n = 0, 2 r(0.0025) - r(0.005), and compared with DSMC
+    # within 4 combined SE
+    hi, hi_se = _edmd_of_disks(2.0, 0.005, 3_000_000, 6)
+    lo, lo_se = _edmd_of_disks(2.0, 0.0025, 3_000_000, 6)
+    got, se = 2 * lo - hi, np.hypot(2 * lo_se, hi_se)
+    dsmc = _dsmc_of_disks(2.0)
+    ref, ref_se = np.array(dsmc["ratios"][:4]), np.array(dsmc["ratios_se"][:4])
+    assert np.all(hi[:2] > lo[:2])                 # the O(n) excess
+    assert np.all(np.abs(got - ref) < 4 * np.hypot(se, ref_se)), (got, se, ref, ref_se)

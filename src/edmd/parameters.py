@@ -37,7 +37,7 @@ from analysis.machine import physical_memory
 
 __all__ = ["EDMDParameters", "TRACER_MODELS", "memory_estimate",
            "default_cell_size", "box_length", "carnahan_starling_chi", "henderson_chi",
-           "contact_value", "CELL_OCCUPANCY", "LOG_FLOAT_MAX", "time_run_collisions"]
+           "contact_value", "CELL_OCCUPANCY", "DISK_CELL_OCCUPANCY", "LOG_FLOAT_MAX", "time_run_collisions"]
 
 SQRT_PI = math.sqrt(math.pi)
 
@@ -46,6 +46,10 @@ TRACER_MODELS = ("test", "real")
 #: Target mean number of particles per cell of the default cell-size rule
 #: (measured optimum, see docs/edmd.md and benchmarks/bench_edmd.py).
 CELL_OCCUPANCY = 0.25
+#: The same for disks: 9-cell scans make a fuller cell cheaper (elastic disks, N = 4000 and
+#: 32000 at n sigma^2 = 0.01 and 0.001: 1 to 2 disks per cell within 2 % of the fastest, 1/4 a
+#: fifth to a third slower; docs/edmd.md).
+DISK_CELL_OCCUPANCY = 2.0
 
 #: Largest packing fraction random sequential insertion is asked to start from.
 MAX_PACKING_FRACTION = 0.3
@@ -88,8 +92,9 @@ def box_length(gas_particles: int, density: float, dimension: int = 3) -> float:
 
 
 def default_cell_size(total_density: float, contact: float, length: float,
-                      occupancy: float = CELL_OCCUPANCY, dimension: int = 3) -> float:
-    """Cell edge w: about ``occupancy`` particles per cell, never below the contact distance.
+                      occupancy: float | None = None, dimension: int = 3) -> float:
+    """Cell edge w: about ``occupancy`` particles per cell (default :data:`CELL_OCCUPANCY`,
+    :data:`DISK_CELL_OCCUPANCY` for disks), never below the contact distance.
 
     In a dilute gas cells of size sigma are nearly empty and a free path of
     ~1/(sqrt2 pi n) crosses dozens of them, so the event count is dominated by
@@ -97,6 +102,8 @@ def default_cell_size(total_density: float, contact: float, length: float,
     at every density (cost model and measurement, docs/edmd.md).
     w = L/M with M >= 3 an integer; ``total_density`` per volume (d = 3) or area (d = 2).
     """
+    if occupancy is None:
+        occupancy = CELL_OCCUPANCY if dimension == 3 else DISK_CELL_OCCUPANCY
     w = max(contact, (occupancy / total_density) ** (1.0 / dimension))
     m = max(3, int(length / w))
     return length / m
@@ -128,7 +135,7 @@ class EDMDParameters:
     sample_interval : collisions per sphere of the box (same clock) between
         diagnostic samples
     cell_size : cell edge in sigma (None: :func:`default_cell_size`, ~1/4 sphere
-        of the box per cell; test particles do not change it)
+        of the box per cell, ~2 disks; test particles do not change it)
     rescale_fraction : rescale velocities when the kinetic energy of the box
         falls below this fraction of the reference (0 < f < 1)
     tc : TC-model duration t_c in units of the mean free time at T_ref (0: off)
