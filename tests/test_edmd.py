@@ -980,12 +980,17 @@ def test_test_particles_follow_a_brute_force_reference():
     xt = np.array(xt)
     vt = rng.normal(size=(25, 3)) / math.sqrt(2.0)
     sim = _test_particle_run(x, v, xt, vt, L, alpha0=0.6, cell_size=3.0)
-    n_events = 45
+    assert_follows_the_reference(sim, x, v, xt, vt, L, min_tracer_collisions=15)
+
+
+def assert_follows_the_reference(sim, x, v, xt, vt, L, *, min_tracer_collisions, n_events=45):
+    """``sim`` (elastic gas, test particles with alpha0 = 0.6, m0 = 2, radius 1/4, started at
+    x, v, xt, vt) against :func:`_reference_test_particles` over ``n_events`` collisions."""
     log, x1, v1, xt1, vt1 = _reference_test_particles(x.copy(), v.copy(), xt.copy(), vt.copy(),
                                                       L, 0.6, 2.0, 0.25, n_events)
     tracer, time, _, _, v_post = _rows_of(sim, collisions=n_events)
     ref = [e for e in log if e[1] == "tracer"]
-    assert sim.collisions == n_events and len(ref) == time.size >= 15
+    assert sim.collisions == n_events and len(ref) == time.size >= min_tracer_collisions
     assert sim.gas_collisions == sum(e[1] == "gas" for e in log) >= 10
     np.testing.assert_allclose(time, [e[0] for e in ref], rtol=1e-9)
     assert tracer.tolist() == [e[2] for e in ref]

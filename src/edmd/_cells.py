@@ -8,7 +8,8 @@ number of layers is read from the size of ``head`` (:func:`layers`), so the
 kernels take the same arguments in both dimensions.  Each cell holds a doubly
 linked list of its particles (``head`` per cell, ``nxt`` / ``prv`` per
 particle; -1 ends a list); a particle's cell coordinates and linear index
-(cx M + cy) M_z + cz are in its event row ``IE[i, E_CELL:E_CELL + 4]``.  Invariant: a particle is in exactly
+(cx M + cy) M_z + cz are in its event row ``IE[i, E_CELL:E_CELL + 4]``.
+Invariant: a particle is in exactly
 the list of the cell that contains its position at its own time, between its
 crossings (a crossing event moves it to the neighbour cell at the moment it
 reaches the face).

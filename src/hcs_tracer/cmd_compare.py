@@ -396,7 +396,7 @@ def format_comparison(out: dict) -> str:
         lines.append(
             f"  EDMD    {edmd['tracer_collisions']:,} counted tracer collisions "
             f"({edmd['collisions_per_tracer']} per tracer); N={edmd['particles']} "
-            f"({edmd['tracers']} tracers), n sigma^3={edmd['density']:g}, "
+            f"({edmd['tracers']} tracers), n sigma^{edmd['dimension']}={edmd['density']:g}, "
             f"L={edmd['box_length']:.1f} sigma = {edmd['box_length'] / edmd['critical_length']:.2f}"
             f" L_c; wall {edmd['wall_seconds']:.1f} s")
     labels = {f"c{k + 2}/c{k + 1}": f"c{k + 2}/c{k + 1}" for k in range(N_RATIOS)}
@@ -417,15 +417,20 @@ def format_comparison(out: dict) -> str:
     lines += wrapped("z = (EDMD - DSMC)/sqrt(SE_DSMC^2 + SE_EDMD^2), SE = jackknife over "
                       "replicas; '—': no closed form for that quantity, or no SE.")
     if edmd is not None:
-        from edmd import carnahan_starling_chi
+        from edmd import contact_value
 
-        chi = float(carnahan_starling_chi(edmd["packing_fraction"]))
+        d = edmd["dimension"]
+        chi = float(contact_value(edmd["packing_fraction"], d))
+        known = ("at alpha = 0.8 EDMD's c2/c1 is higher by +0.0018 at n sigma^3 = 0.01, +0.0067 "
+                 "at 0.05, docs/speed_accuracy.md" if d == 3 else
+                 "for disks at alpha = alpha0 = 0.8, m0/m = 2, EDMD's c2/c1 is higher by "
+                 "+0.0084 at n sigma^2 = 0.01, +0.0022 at 0.0025, docs/edmd.md")
         lines += wrapped(
-            f"Density: EDMD is a real gas at n sigma^3 = {edmd['density']:g} (packing fraction "
-            f"{edmd['packing_fraction']:.4f}, Carnahan-Starling chi = {chi:.4f}); DSMC solves the "
-            "Boltzmann equation, the n -> 0 limit. Their difference has an O(n) part (Enskog "
-            "corrections: at alpha = 0.8 EDMD's c2/c1 is higher by +0.0018 at n sigma^3 = 0.01, "
-            "+0.0067 at 0.05, docs/speed_accuracy.md), so a |z| beyond 2 with small SEs need not "
+            f"Density: EDMD is a real gas at n sigma^{d} = {edmd['density']:g} (packing fraction "
+            f"{edmd['packing_fraction']:.4f}, {'Carnahan-Starling' if d == 3 else 'Henderson'} "
+            f"chi = {chi:.4f}); DSMC solves the "
+            f"Boltzmann equation, the n -> 0 limit. Their difference has an O(n) part (Enskog "
+            f"corrections: {known}), so a |z| beyond 2 with small SEs need not "
             "be an error. validation/edmd_vs_dsmc.py runs several densities and extrapolates "
             "EDMD to n = 0.")
     lines += wrapped(
