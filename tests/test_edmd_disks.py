@@ -141,6 +141,22 @@ def test_disks_and_test_particles_follow_a_brute_force_reference():
     assert_follows_the_reference(sim, x, v, xt, vt, L, min_tracer_collisions=10)
 
 
+def test_inelastic_collapse_of_three_disks_on_a_line_is_detected_and_the_tc_model_prevents_it():
+    # alpha < 7 - 4 sqrt 3: three disks on a line collapse (McNamara & Young), as spheres do
+    from edmd import InelasticCollapseError
+
+    def three(tc):
+        p = _disks(alpha=0.05, alpha0=0.05, gas_particles=3, density=3 / 10.0 ** 2, tc=tc)
+        return EDMDSimulation(p, 0, positions=[[2.0, 5.0], [3.5, 5.0], [5.0, 5.0]],
+                              velocities=[[1.0, 0.0], [0.0, 0.0], [-1.0, 0.0]])
+
+    with pytest.raises(InelasticCollapseError, match="--tc"):
+        three(0.0).advance(collisions=50_000, md_time=50.0)
+    sim = three(1e-3)
+    sim.advance(collisions=50_000, md_time=50.0)
+    assert sim.time == 50.0 and sim.state.counters[S.C_ELASTIC_TC] > 0
+
+
 @pytest.mark.parametrize("gas_collisions", [60_000, pytest.param(1_000_000,
                                                                  marks=pytest.mark.slow)])
 def test_the_disk_gas_runs_bit_for_bit_the_same_with_and_without_test_particles(gas_collisions):
