@@ -336,11 +336,11 @@ def _edmd_of_disks(mass_ratio, density, collisions, replicas):
 
 @pytest.mark.slow
 def test_dilute_edmd_of_disks_agrees_with_dsmc_of_disks_for_the_equal_tracer():
-    # alpha = alpha0 = 0.8, every gas disk a tracer, n sigma^2 = 0.01 (phi = 0.008), 10
-    # replicas: c2/c1 ... c5/c4 against DSMC of disks (the n -> 0 limit) within 4 combined SE
-    # (measured: 0.2756(6), 0.3059(22), 0.335(6), 0.354(27) against 0.2761(8), 0.3028(29),
-    # 0.307(8), 0.346(25))
-    got, se = _edmd_of_disks(1.0, 0.01, 5_000_000, 10)
+    # alpha = alpha0 = 0.8, every gas disk a tracer, n sigma^2 = 0.0025 (3000 disks, 0.45 L_c),
+    # 10 replicas: c2/c1 ... c5/c4 against DSMC of disks (the n -> 0 limit) within 4 combined
+    # SE.  c2/c1 sits below DSMC's by O(n): 0.2730(5), 0.2737(8), 0.2741(4) at n sigma^2 =
+    # 0.01, 0.005, 0.0025 against 0.2761(8).
+    got, se = _edmd_of_disks(1.0, 0.0025, 5_000_000, 10)
     dsmc = _dsmc_of_disks(1.0)
     ref, ref_se = np.array(dsmc["ratios"][:4]), np.array(dsmc["ratios_se"][:4])
     assert np.all(np.abs(got - ref) < 4 * np.hypot(se, ref_se)), (got, se, ref, ref_se)
@@ -348,8 +348,8 @@ def test_dilute_edmd_of_disks_agrees_with_dsmc_of_disks_for_the_equal_tracer():
 
 @pytest.mark.slow
 def test_edmd_of_disks_extrapolated_to_no_density_agrees_with_dsmc_for_m0_2m():
-    # m0/m = 2 (test particles): at finite density c2/c1 sits above DSMC by O(n) (+0.0084 at
-    # n sigma^2 = 0.01, +0.0039 at 0.005, +0.0022 at 0.0025), so the ratios of n = 0.005 and
+    # m0/m = 2 (test particles): at finite density c2/c1 sits above DSMC by O(n) (+0.0057 at
+    # n sigma^2 = 0.01, +0.0039 at 0.005, +0.0007 at 0.0025), so the ratios of n = 0.005 and
     # 0.0025 are extrapolated linearly to n = 0, 2 r(0.0025) - r(0.005), and compared with DSMC
     # within 4 combined SE
     hi, hi_se = _edmd_of_disks(2.0, 0.005, 3_000_000, 6)

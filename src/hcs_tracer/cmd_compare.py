@@ -423,8 +423,9 @@ def format_comparison(out: dict) -> str:
         chi = float(contact_value(edmd["packing_fraction"], d))
         known = ("at alpha = 0.8 EDMD's c2/c1 is higher by +0.0018 at n sigma^3 = 0.01, +0.0067 "
                  "at 0.05, docs/speed_accuracy.md" if d == 3 else
-                 "for disks at alpha = alpha0 = 0.8, m0/m = 2, EDMD's c2/c1 is higher by "
-                 "+0.0084 at n sigma^2 = 0.01, +0.0022 at 0.0025, docs/edmd.md")
+                 "for disks at alpha = alpha0 = 0.8 EDMD's c2/c1 is lower by 0.0031 at "
+                 "n sigma^2 = 0.01 for the equal tracer, higher by 0.0057 for m0/m = 2, "
+                 "docs/edmd.md")
         lines += wrapped(
             f"Density: EDMD is a real gas at n sigma^{d} = {edmd['density']:g} (packing fraction "
             f"{edmd['packing_fraction']:.4f}, {'Carnahan-Starling' if d == 3 else 'Henderson'} "
