@@ -160,11 +160,12 @@ def test_inelastic_collapse_of_three_disks_on_a_line_is_detected_and_the_tc_mode
 @pytest.mark.parametrize("gas_collisions", [60_000, pytest.param(1_000_000,
                                                                  marks=pytest.mark.slow)])
 def test_the_disk_gas_runs_bit_for_bit_the_same_with_and_without_test_particles(gas_collisions):
-    n = 1000 if gas_collisions < 10 ** 6 else 4000
+    # 4000 disks at n sigma^2 = 0.003: a box of 0.67 L_c at alpha = 0.7
+    n, density = (1000, 0.01) if gas_collisions < 10 ** 6 else (4000, 0.003)
     states = []
     for tracers in (0, 3 * n):
         p = _disks(alpha=0.7, alpha0=0.6, mass_ratio=2.0, size_ratio=0.5, gas_particles=n,
-                   tracers=tracers, tracer_model="test", density=0.01)
+                   tracers=tracers, tracer_model="test", density=density)
         sim = EDMDSimulation(p, seed=3)
         while sim.gas_collisions < gas_collisions:
             sim.advance(gas_collisions=min(gas_collisions, sim.gas_collisions + 7919))

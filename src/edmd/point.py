@@ -20,7 +20,8 @@ from .parameters import EDMDParameters
 from .simulation import expected_collisions, simulate, units as run_units
 
 __all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag", "point_parameters",
-           "particles_for_box_fraction", "STABLE_BOX_FRACTION"]
+           "particles_for_box_fraction", "STABLE_BOX_FRACTION", "DISK_STABLE_BOX_FRACTION",
+           "stable_box_fraction"]
 
 # the units of the time run's keys (msd_time_grid, msd_time), in "units"
 MSD_TIME_UNITS = msd_time_units("nu of Eq. nut with the Enskog chi of Carnahan-Starling at the "
@@ -36,6 +37,14 @@ SUMMARY_LENGTH = {3: "ell = 1/(sqrt2 pi n sigma^2) for mean_free_path(s)",
 # below the shear instability (its growth rate vanishes at L_c, so 0.6 L_c
 # leaves a margin for the a2 and finite-density uncertainty of L_c).
 STABLE_BOX_FRACTION = 0.6
+# The same for disks: at 0.6 L_c (alpha = 0.8, n sigma^2 = 0.01) the shear amplitude of 2 of 10
+# replicas reached the clustering threshold, at 0.45 L_c none did.
+DISK_STABLE_BOX_FRACTION = 0.45
+
+
+def stable_box_fraction(dimension: int = 3) -> float:
+    """The default box edge over L_c of EDMD cross-checks in ``dimension``."""
+    return STABLE_BOX_FRACTION if dimension == 3 else DISK_STABLE_BOX_FRACTION
 
 
 def default_max_lag(alpha, alpha0, mass_ratio, size_ratio, *, dimension=3) -> int:
@@ -55,8 +64,8 @@ def particles_for_box_fraction(alpha, density, box_fraction, max_particles, min_
 
     L_c is the shear-instability length in units of the mean free path
     l (Eq. eleM: 1/(sqrt2 pi n sigma^2) for spheres, 1/(2 sqrt2 n sigma) for disks); it is
-    infinite for alpha = 1, where the cap decides.  A box well below L_c keeps the gas in the HCS (no vortices or
-    clusters) while holding as many particles as the cap allows.
+    infinite for alpha = 1, where the cap decides.  A box well below L_c keeps the gas in
+    the HCS (no vortices or clusters) while holding as many particles as the cap allows.
     Returns (N, L, L/l, L/L_c); raises ValueError if even ``min_particles``
     would fill a box of at least L_c (the caller adds what to change).
     """
@@ -76,14 +85,15 @@ def particles_for_box_fraction(alpha, density, box_fraction, max_particles, min_
 
 
 def point_parameters(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, density,
-                     tracer_collisions, replicas=1, box_fraction=STABLE_BOX_FRACTION,
+                     tracer_collisions, replicas=1, box_fraction=None,
                      max_gas_particles=4000, min_gas_particles=500, tracers_per_gas=None,
                      **fields) -> EDMDParameters:
     """The EDMDParameters of one point and budget, as DSMC's ``dsmc.point.point_parameters``.
 
     ``tracer_collisions`` counts over ``replicas`` (each gets the ceiling of its share).
-    Without ``gas_particles`` the box is ``box_fraction`` of L_c
-    (:func:`particles_for_box_fraction`, N_gas capped to [``min_gas_particles``,
+    Without ``gas_particles`` the box is ``box_fraction`` of L_c (default
+    :func:`stable_box_fraction`: 0.6 for spheres, 0.45 for disks;
+    :func:`particles_for_box_fraction`, N_gas capped to [``min_gas_particles``,
     ``max_gas_particles``]; ValueError if even the floor would reach L_c).
     ``tracers_per_gas``: N_t = round(tracers_per_gas N_gas) test particles (instead of
     ``tracers``).  ``fields``: other EDMDParameters fields (``tracer_model``, ``tracers``,
@@ -91,6 +101,8 @@ def point_parameters(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, density,
     """
     fields = {k: v for k, v in fields.items() if v is not None}
     dimension = fields.get("dimension", 3)
+    if box_fraction is None:
+        box_fraction = stable_box_fraction(dimension)
     if "gas_particles" not in fields:
         fields["gas_particles"], *_ = particles_for_box_fraction(
             alpha, density, box_fraction, max_gas_particles, min_gas_particles, dimension)

@@ -147,28 +147,30 @@ def check_dsmc(args, max_lag):
 
 
 def edmd_particles(args) -> int:
-    """--particles, else N for a box at STABLE_BOX_FRACTION of L_c (at most EDMD_MAX_PARTICLES)."""
-    from edmd.point import STABLE_BOX_FRACTION, particles_for_box_fraction
+    """--particles, else N for a box at edmd.point.stable_box_fraction of L_c (0.6 for spheres,
+    0.45 for disks; at most EDMD_MAX_PARTICLES)."""
+    from edmd.point import particles_for_box_fraction, stable_box_fraction
 
     if args.particles is not None:
         return args.particles
     dimension = parse_dimension(args.dimension)
+    fraction = stable_box_fraction(dimension)
     if not (math.isfinite(args.density) and args.density > 0):
         raise UsageError(f"--density (n sigma^{dimension}) must be a finite number > 0; got "
                          f"{args.density:g}")
     try:
         n, _, _, box_over_lc = particles_for_box_fraction(
-            args.alpha, args.density, STABLE_BOX_FRACTION, EDMD_MAX_PARTICLES, EDMD_MIN_PARTICLES,
+            args.alpha, args.density, fraction, EDMD_MAX_PARTICLES, EDMD_MIN_PARTICLES,
             dimension)
     except ValueError as exc:
         raise UsageError(f"{exc}: use a lower --density (or give --particles)") from None
     # The floor on N can push the box towards L_c (dense gas, small alpha), where the
     # shear mode grows within the run: not the HCS that DSMC simulates.
-    if box_over_lc > STABLE_BOX_FRACTION * (1 + 1e-9):
+    if box_over_lc > fraction * (1 + 1e-9):
         raise UsageError(
             f"at --density {args.density:g} even N = {n} spheres fill a box of {box_over_lc:.2f} "
             f"L_c (shear instability at alpha = {args.alpha:g}; the automatic choice stays below "
-            f"{STABLE_BOX_FRACTION:g} L_c): use a lower --density, or give --particles")
+            f"{fraction:g} L_c): use a lower --density, or give --particles")
     return n
 
 
