@@ -872,6 +872,26 @@ def test_a_test_particle_meets_the_next_image_of_the_sphere_it_passed_through():
     assert sim.tracer_overlaps()[1] == 0
 
 
+def test_a_test_particle_squeezed_between_closing_spheres_passes_into_one():
+    # Two gas spheres close in head-on along x (speeds +-1/2, contact at t = 4) on a light
+    # elastic test particle between them (m0 = m/2, alpha0 = 1: the binary rule turns it
+    # back, m/(m+m0)(1+alpha0) = 4/3).  It cannot fit once the gap is below 2 x 0.75, the
+    # spheres do not feel it, so it would bounce between them ever faster (an inelastic-
+    # collapse-like cascade, InelasticCollapseError); within collapse_dt of its previous
+    # collision it passes into the sphere instead, and the gas is as without it.
+    L = 20.0
+    gas_pos = np.array([[5.0, 10.0, 10.0], [10.0, 10.0, 10.0], [15.0, 3.0, 3.0]])
+    gas_vel = np.array([[0.5, 0.0, 0.0], [-0.5, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    sim = _test_particle_run(gas_pos, gas_vel, np.array([[7.5, 10.0, 10.0]]),
+                             np.array([[0.01, 0.0, 0.0]]), L, alpha0=1.0, mass_ratio=0.5)
+    tracer, time, _, _, _ = _rows_of(sim, md_time=6.0)
+    assert sim.state.counters[S.C_T_SQUEEZES] >= 1
+    assert np.count_nonzero(time < 4.0) >= 5 and np.all(np.diff(time) > 0)
+    assert sim.gas_collisions == 1                        # A and B at t = 4, as without it
+    np.testing.assert_allclose(sim.state.vel[:2, 0], [-0.5, 0.5], atol=1e-14)
+    assert sim.tracer_overlaps()[1] == 0                  # the overlap it entered is explained
+
+
 def test_a_gas_collision_that_turns_a_sphere_into_a_tracer_is_seen_at_once():
     # Gas sphere A hits B head-on along y at t = 3 (elastic, equal masses: B leaves at
     # speed 1 along +y); B then meets the slow tracer at y = 10 at t = 7.25/0.999.  The

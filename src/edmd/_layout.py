@@ -73,7 +73,8 @@ C_T_CROSS = 13     # test-particle cell crossings
 C_T_STALE = 14     # stale test-particle events popped
 C_T_RETESTS = 15   # test particles re-predicted against a gas sphere that moved or turned
 C_STATUS_TRACER = 16  # 1: C_STATUS_I is a test particle, C_STATUS_J its gas partner
-N_C = 17
+C_T_SQUEEZES = 17  # test-particle contacts passed through in a squeeze (``_loop``)
+N_C = 18
 
 # Columns of the particle row P.
 P_X = 0            # x, y, z: 0, 1, 2

@@ -40,7 +40,8 @@ from ._diagnostics import kinetic_energies
 from ._jit import inline, kernel, prefetch
 from ._layout import (C_COLL_GG, C_COLL_TG, C_CROSS, C_ELASTIC_TC, C_EVENTS, C_FULL_SCANS,
                       C_RESCALES, C_STALE, C_STATUS, C_STATUS_I, C_STATUS_J, C_STATUS_TRACER,
-                      C_T_CROSS, C_T_EVENTS, C_T_RETESTS, C_T_STALE, COLLAPSE, COLLISION,
+                      C_T_CROSS, C_T_EVENTS, C_T_RETESTS, C_T_SQUEEZES, C_T_STALE, COLLAPSE,
+                      COLLISION,
                       CROSSING, E_PARTNER, E_PCOUNT, E_TYPE, G_E_GAS, G_E_REF, G_E_TEST, G_E_TR,
                       G_INT_E_GAS, G_INT_E_TEST, G_INT_E_TR, G_INT_SQRT_E, G_LAMBDA,
                       G_RESCALE_AT, G_T, G_T_E, G_T_E_TEST, G_TM0, G_TP0, G_VIRIAL, G_VIRIAL_TR,
@@ -325,6 +326,20 @@ def run_events(P, img, mass, kind, tracer_id, count, IE, TE, head, nxt, prv, m, 
                 if dist < s * (1.0 - 1e-6):
                     _fail(counters, OVERLAP, k, j, 1)
                     break
+                if t - tt_last[k] < collapse_dt and \
+                        mass[j] * (1.0 + alpha_tg) >= mass[j] + mass0:
+                    # A squeeze: the binary rule turns the test particle back (m/(m + m0)
+                    # (1 + alpha0) >= 1), and between gas spheres that do not feel it, closing
+                    # in, it would collide ever faster without end.  A contact within
+                    # collapse_dt of its previous collision passes into the sphere instead
+                    # (and counts as its last contact: the overlap it starts is explained).
+                    counters[C_T_SQUEEZES] += 1
+                    tt_last[k] = t
+                    TIE[k, X_PARTNER] = j
+                    TIE[k, X_PCOUNT] = count[j]
+                    predict_tracer_full(k, t, TP, TIE, TTE, P, count, head, nxt, m, L, w)
+                    cq_update(k, TTE, TQI, tsh_id, tsh_key, tbhead, tqs, tqg)
+                    continue
                 gn = _normal_speed(TP, k, P, j, n0, n1, n2)
                 a0, elastic = tc_restitution(alpha_tg, t, t_c, tt_last[k], t_last[j])
                 if elastic:

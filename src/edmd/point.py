@@ -126,7 +126,7 @@ class EDMDTask:
 
 # Per-replica scalars whose replica mean and SE are not meaningful in the summary.
 _NOT_AVERAGED = ("wall_seconds", "collisions", "events", "cell_crossings", "stale_events",
-                 "rescales", "tc_elastic_collisions", "collisions_per_second",
+                 "rescales", "tc_elastic_collisions", "tracer_squeezes", "collisions_per_second",
                  "events_per_second", "clustering_warning", "density", "particles", "tracers",
                  "box_length", "cell_size", "packing_fraction", "critical_length",
                  "collisions_per_tracer", "tracer_collisions_run")
