@@ -125,8 +125,12 @@ def run_points(points, replicas, stores, workers, quiet) -> dict:
     the cost of the tasks computed now is added to ``stores/cost.json``."""
     from hcs_tracer.sweep import load_config, run_sweep
 
+    import hashlib
+
     os.makedirs(stores, exist_ok=True)
-    config = os.path.join(stores, "table1_edmd.toml")
+    # one config file per set of points, so runs of other rows may share the store at once
+    key = hashlib.sha256(json.dumps(points, sort_keys=True).encode()).hexdigest()[:12]
+    config = os.path.join(stores, f"table1_edmd-{key}.toml")
     write_config(config, "table1_edmd.sweep", points, replicas)
     load, t0, cpu0 = os.getloadavg()[0], time.perf_counter(), cpu_seconds()
     sweep = load_config(config)
