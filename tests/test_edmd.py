@@ -872,6 +872,26 @@ def test_a_test_particle_meets_the_next_image_of_the_sphere_it_passed_through():
     assert sim.tracer_overlaps()[1] == 0
 
 
+def test_a_test_particle_squeezed_between_closing_spheres_passes_into_one():
+    # Two gas spheres close in head-on along x (speeds +-1/2, contact at t = 4) on a light
+    # elastic test particle between them (m0 = m/2, alpha0 = 1: the binary rule turns it
+    # back, m/(m+m0)(1+alpha0) = 4/3).  It cannot fit once the gap is below 2 x 0.75, the
+    # spheres do not feel it, so it would bounce between them ever faster (an inelastic-
+    # collapse-like cascade, InelasticCollapseError); within collapse_dt of its previous
+    # collision it passes into the sphere instead, and the gas is as without it.
+    L = 20.0
+    gas_pos = np.array([[5.0, 10.0, 10.0], [10.0, 10.0, 10.0], [15.0, 3.0, 3.0]])
+    gas_vel = np.array([[0.5, 0.0, 0.0], [-0.5, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    sim = _test_particle_run(gas_pos, gas_vel, np.array([[7.5, 10.0, 10.0]]),
+                             np.array([[0.01, 0.0, 0.0]]), L, alpha0=1.0, mass_ratio=0.5)
+    tracer, time, _, _, _ = _rows_of(sim, md_time=6.0)
+    assert sim.state.counters[S.C_T_SQUEEZES] >= 1
+    assert np.count_nonzero(time < 4.0) >= 5 and np.all(np.diff(time) > 0)
+    assert sim.gas_collisions == 1                        # A and B at t = 4, as without it
+    np.testing.assert_allclose(sim.state.vel[:2, 0], [-0.5, 0.5], atol=1e-14)
+    assert sim.tracer_overlaps()[1] == 0                  # the overlap it entered is explained
+
+
 def test_a_gas_collision_that_turns_a_sphere_into_a_tracer_is_seen_at_once():
     # Gas sphere A hits B head-on along y at t = 3 (elastic, equal masses: B leaves at
     # speed 1 along +y); B then meets the slow tracer at y = 10 at t = 7.25/0.999.  The
@@ -1002,12 +1022,17 @@ def test_test_particles_follow_a_brute_force_reference():
     xt = np.array(xt)
     vt = rng.normal(size=(25, 3)) / math.sqrt(2.0)
     sim = _test_particle_run(x, v, xt, vt, L, alpha0=0.6, cell_size=3.0)
-    n_events = 45
+    assert_follows_the_reference(sim, x, v, xt, vt, L, min_tracer_collisions=15)
+
+
+def assert_follows_the_reference(sim, x, v, xt, vt, L, *, min_tracer_collisions, n_events=45):
+    """``sim`` (elastic gas, test particles with alpha0 = 0.6, m0 = 2, radius 1/4, started at
+    x, v, xt, vt) against :func:`_reference_test_particles` over ``n_events`` collisions."""
     log, x1, v1, xt1, vt1 = _reference_test_particles(x.copy(), v.copy(), xt.copy(), vt.copy(),
                                                       L, 0.6, 2.0, 0.25, n_events)
     tracer, time, _, _, v_post = _rows_of(sim, collisions=n_events)
     ref = [e for e in log if e[1] == "tracer"]
-    assert sim.collisions == n_events and len(ref) == time.size >= 15
+    assert sim.collisions == n_events and len(ref) == time.size >= min_tracer_collisions
     assert sim.gas_collisions == sum(e[1] == "gas" for e in log) >= 10
     np.testing.assert_allclose(time, [e[0] for e in ref], rtol=1e-9)
     assert tracer.tolist() == [e[2] for e in ref]
@@ -1305,7 +1330,7 @@ def test_point_parameters_size_a_test_particle_point():
 
 def test_too_dilute_a_gas_is_refused_before_any_work():
     # n sigma^3 = 1e-300 never returned (box 1e100 sigma); the bound is 1e-4
-    with pytest.raises(ValueError, match=r"density=1e-05 is below 0.0001: the mean free path "
-                                         r"\(2.25e\+04 sigma\)"):
+    with pytest.raises(ValueError, match=r"density=1e-05 \(n sigma\^3\) is below 0.0001: the mean "
+                                         r"free path \(2.25e\+04 sigma\)"):
         EDMDParameters(alpha=0.9, alpha0=0.9, density=1e-5)
     assert EDMDParameters(alpha=0.9, alpha0=0.9, density=1e-4).density == 1e-4

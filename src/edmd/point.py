@@ -17,47 +17,66 @@ from analysis import ReplicaEnsemble, ReplicaResult
 from analysis.ensemble import msd_time_units, run_summary
 
 from .parameters import EDMDParameters
-from .simulation import UNITS, expected_collisions, simulate
+from .simulation import expected_collisions, simulate, units as run_units
 
 __all__ = ["EDMDTask", "summarise", "theory_record", "default_max_lag", "point_parameters",
-           "particles_for_box_fraction", "STABLE_BOX_FRACTION"]
+           "particles_for_box_fraction", "STABLE_BOX_FRACTION", "DISK_STABLE_BOX_FRACTION",
+           "stable_box_fraction"]
 
 # the units of the time run's keys (msd_time_grid, msd_time), in "units"
 MSD_TIME_UNITS = msd_time_units("nu of Eq. nut with the Enskog chi of Carnahan-Starling at the "
                                 "gas's temperature then, edmd.simulation.origin_mean_free_time")
+DISK_MSD_TIME_UNITS = msd_time_units("nu of Eq. nut (d = 2) with the Enskog chi of Henderson at "
+                                     "the gas's temperature then, "
+                                     "edmd.simulation.origin_mean_free_time")
+#: The unit of the summary's lengths, by dimension (Eq. eleM with chi = 1).
+SUMMARY_LENGTH = {3: "ell = 1/(sqrt2 pi n sigma^2) for mean_free_path(s)",
+                  2: "ell = 1/(2 sqrt2 n sigma) for mean_free_path(s)"}
 
 # Box edge as a fraction of L_c chosen by default for EDMD cross-checks: well
 # below the shear instability (its growth rate vanishes at L_c, so 0.6 L_c
 # leaves a margin for the a2 and finite-density uncertainty of L_c).
 STABLE_BOX_FRACTION = 0.6
+# The same for disks: at 0.6 L_c (alpha = 0.8, n sigma^2 = 0.01) the shear amplitude of 2 of 10
+# replicas reached the clustering threshold, at 0.45 L_c none did.
+DISK_STABLE_BOX_FRACTION = 0.45
 
 
-def default_max_lag(alpha, alpha0, mass_ratio, size_ratio) -> int:
-    """K with Omega^K <= 1e-4 (theory Omega), clipped to 16..64 (64 where Omega >= 1): fewer lags
-    than DSMC's, as every particle may be a tracer and each one keeps K lag sums."""
+def stable_box_fraction(dimension: int = 3) -> float:
+    """The default box edge over L_c of EDMD cross-checks in ``dimension``."""
+    return STABLE_BOX_FRACTION if dimension == 3 else DISK_STABLE_BOX_FRACTION
+
+
+def default_max_lag(alpha, alpha0, mass_ratio, size_ratio, *, dimension=3) -> int:
+    """K with Omega^K <= 1e-4 (theory Omega in ``dimension``), clipped to 16..64 (64 where
+    Omega >= 1): fewer lags than DSMC's, as every particle may be a tracer and each one keeps
+    K lag sums."""
     import theory
 
-    omega = float(theory.perseverance(alpha, alpha0, mass_ratio, size_ratio))
+    omega = float(theory.perseverance(alpha, alpha0, mass_ratio, size_ratio,
+                                      dimension=dimension))
     return int(min(64, max(16, theory.series_length(omega, 1e-4))))
 
 
-def particles_for_box_fraction(alpha, density, box_fraction, max_particles, min_particles):
+def particles_for_box_fraction(alpha, density, box_fraction, max_particles, min_particles,
+                               dimension=3):
     """N for a box L = box_fraction * L_c(alpha) (capped to [min, max] particles).
 
     L_c is the shear-instability length in units of the mean free path
-    l = 1/(sqrt2 pi n sigma^2); it is infinite for alpha = 1, where the cap
-    decides.  A box well below L_c keeps the gas in the HCS (no vortices or
-    clusters) while holding as many particles as the cap allows.
+    l (Eq. eleM: 1/(sqrt2 pi n sigma^2) for spheres, 1/(2 sqrt2 n sigma) for disks); it is
+    infinite for alpha = 1, where the cap decides.  A box well below L_c keeps the gas in
+    the HCS (no vortices or clusters) while holding as many particles as the cap allows.
     Returns (N, L, L/l, L/L_c); raises ValueError if even ``min_particles``
     would fill a box of at least L_c (the caller adds what to change).
     """
     import theory
 
-    ell = float(theory.mean_free_path(density))
-    lc = float(theory.critical_length(alpha)) * ell
-    n_target = density * (box_fraction * lc) ** 3 if math.isfinite(lc) else math.inf
+    d = dimension
+    ell = float(theory.mean_free_path(density, dimension=d))
+    lc = float(theory.critical_length(alpha, dimension=d)) * ell
+    n_target = density * (box_fraction * lc) ** d if math.isfinite(lc) else math.inf
     n = int(min(max(n_target, min_particles), max_particles))
-    box = (n / density) ** (1.0 / 3.0)
+    box = (n / density) ** (1.0 / d)
     if box >= lc:
         raise ValueError(
             f"EDMD box L = {box:.1f} sigma would exceed the shear-instability length "
@@ -66,30 +85,36 @@ def particles_for_box_fraction(alpha, density, box_fraction, max_particles, min_
 
 
 def point_parameters(alpha, alpha0, mass_ratio=1.0, size_ratio=1.0, *, density,
-                     tracer_collisions, replicas=1, box_fraction=STABLE_BOX_FRACTION,
+                     tracer_collisions, replicas=1, box_fraction=None,
                      max_gas_particles=4000, min_gas_particles=500, tracers_per_gas=None,
                      **fields) -> EDMDParameters:
     """The EDMDParameters of one point and budget, as DSMC's ``dsmc.point.point_parameters``.
 
     ``tracer_collisions`` counts over ``replicas`` (each gets the ceiling of its share).
-    Without ``gas_particles`` the box is ``box_fraction`` of L_c
-    (:func:`particles_for_box_fraction`, N_gas capped to [``min_gas_particles``,
+    Without ``gas_particles`` the box is ``box_fraction`` of L_c (default
+    :func:`stable_box_fraction`: 0.6 for spheres, 0.45 for disks;
+    :func:`particles_for_box_fraction`, N_gas capped to [``min_gas_particles``,
     ``max_gas_particles``]; ValueError if even the floor would reach L_c).
     ``tracers_per_gas``: N_t = round(tracers_per_gas N_gas) test particles (instead of
     ``tracers``).  ``fields``: other EDMDParameters fields (``tracer_model``, ``tracers``,
     ...); max_lag defaults to :func:`default_max_lag`, msd_max_collisions to 2 K.
     """
     fields = {k: v for k, v in fields.items() if v is not None}
+    dimension = fields.get("dimension", 3)
+    if box_fraction is None:
+        box_fraction = stable_box_fraction(dimension)
     if "gas_particles" not in fields:
         fields["gas_particles"], *_ = particles_for_box_fraction(
-            alpha, density, box_fraction, max_gas_particles, min_gas_particles)
+            alpha, density, box_fraction, max_gas_particles, min_gas_particles, dimension)
     if tracers_per_gas is not None:
         if "tracers" in fields:
             raise ValueError("give tracers or tracers_per_gas, not both")
         fields["tracers"] = int(round(tracers_per_gas * fields["gas_particles"]))
     if "max_lag" not in fields:
-        EDMDParameters(alpha, alpha0, mass_ratio, size_ratio)  # the message names the point
-        fields["max_lag"] = default_max_lag(alpha, alpha0, mass_ratio, size_ratio)
+        # the message names the point
+        EDMDParameters(alpha, alpha0, mass_ratio, size_ratio, dimension=dimension)
+        fields["max_lag"] = default_max_lag(alpha, alpha0, mass_ratio, size_ratio,
+                                            dimension=dimension)
     fields.setdefault("msd_max_collisions", 2 * fields["max_lag"])
     return EDMDParameters(alpha, alpha0, mass_ratio, size_ratio, density=density,
                           tracer_collisions=-(-int(tracer_collisions) // int(replicas)), **fields)
@@ -126,7 +151,7 @@ class EDMDTask:
 
 # Per-replica scalars whose replica mean and SE are not meaningful in the summary.
 _NOT_AVERAGED = ("wall_seconds", "collisions", "events", "cell_crossings", "stale_events",
-                 "rescales", "tc_elastic_collisions", "collisions_per_second",
+                 "rescales", "tc_elastic_collisions", "tracer_squeezes", "collisions_per_second",
                  "events_per_second", "clustering_warning", "density", "particles", "tracers",
                  "box_length", "cell_size", "packing_fraction", "critical_length",
                  "collisions_per_tracer", "tracer_collisions_run")
@@ -139,7 +164,8 @@ def summarise(params: EDMDParameters, results, *, seed: int, wall_seconds=None,
 
     ``results``: the replicas' :class:`analysis.ReplicaResult` in replica order.
     Lengths are reported in units of the Maxwell mean free path of the gas
-    ell = 1/(sqrt2 pi n sigma^2), as DSMC does (``mean_free_path_sigma`` keeps sigma).
+    ell (Eq. eleM: 1/(sqrt2 pi n sigma^2) for spheres, 1/(2 sqrt2 n sigma) for disks), as
+    DSMC does (``mean_free_path_sigma`` keeps sigma).
     ``theory``: the closed forms of the point (default :func:`theory_record` of
     :func:`theory.point_summary`).
     """
@@ -150,9 +176,9 @@ def summarise(params: EDMDParameters, results, *, seed: int, wall_seconds=None,
     ell = p.mean_free_path
     if tracer_collisions_requested is None:
         tracer_collisions_requested = p.tracer_collisions * len(results)
-    units = dict(UNITS, summary_length="ell = 1/(sqrt2 pi n sigma^2) for mean_free_path(s)")
+    units = dict(run_units(p.dimension), summary_length=SUMMARY_LENGTH[p.dimension])
     if p.msd_times is not None:
-        units.update(MSD_TIME_UNITS)
+        units.update(MSD_TIME_UNITS if p.dimension == 3 else DISK_MSD_TIME_UNITS)
     out = run_summary("edmd", p, d, seed=seed,
                       tracer_collisions_requested=tracer_collisions_requested, units=units,
                       leave_out=_NOT_AVERAGED)
@@ -200,11 +226,12 @@ def theory_record(p: EDMDParameters, base: dict | None = None) -> dict:
     ``hcs-tracer theory --json`` object), plus the HCS numbers EDMD measures."""
     import theory
 
-    rec = dict(theory.point_summary(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio)
+    d = dict(dimension=p.dimension)
+    rec = dict(theory.point_summary(p.alpha, p.alpha0, p.mass_ratio, p.size_ratio, **d)
                if base is None else base)
-    a2 = float(theory.hcs_fourth_cumulant(p.alpha))
+    a2 = float(theory.hcs_fourth_cumulant(p.alpha, **d))
     rec["a2"] = a2
-    rec["cooling_rate"] = float(theory.cooling_rate_sonine(p.alpha))
+    rec["cooling_rate"] = float(theory.cooling_rate_sonine(p.alpha, **d))
     rec["cooling_rate_counted"] = rec["cooling_rate"] / (1.0 - a2 / 16.0)
-    rec["critical_length_over_mean_free_path"] = float(theory.critical_length(p.alpha))
+    rec["critical_length_over_mean_free_path"] = float(theory.critical_length(p.alpha, **d))
     return rec

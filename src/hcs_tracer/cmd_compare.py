@@ -80,7 +80,7 @@ def add_parser(subparsers):
                    help="EDMD requested tracer collisions over all replicas (default: "
                         f"{EDMD_COLLISIONS_PER_TRACER} per tracer, at least 2(K+1))")
     g.add_argument("--density", type=float, default=0.01, metavar="n",
-                   help="EDMD gas number density n sigma^3 (default 0.01)")
+                   help="EDMD gas number density n sigma^d (n sigma^2 for disks; default 0.01)")
     g.add_argument("--particles", type=int, default=None, metavar="N",
                    help="EDMD spheres per replica (default: a box well below the shear-"
                         "instability size L_c, as validation/edmd_vs_dsmc.py chooses it, at most "
@@ -92,7 +92,8 @@ def add_parser(subparsers):
     g.add_argument("--no-edmd", action="store_true", help="theory and DSMC only")
     p.add_argument("--max-lag", type=int, default=None, metavar="K",
                    help="lags k = 1..K of <r1.rk> for both simulators (default: from Omega, "
-                        "16..64, as hcs-tracer edmd; with --dimension 2, as hcs-tracer dsmc)")
+                        "16..64, as hcs-tracer edmd; with --dimension 2 --no-edmd, as "
+                        "hcs-tracer dsmc)")
     p.add_argument("--plot", metavar="PATH",
                    help="write a figure of c_k against k (log axis): theory, DSMC, EDMD (PNG "
                         "unless PATH names another matplotlib format)")
@@ -106,14 +107,14 @@ def add_parser(subparsers):
 
 def lag_of(args, alpha0, dimension=3) -> int:
     """K for both simulators: --max-lag, else EDMD's default (EDMD's memory bounds K); for
-    disks (DSMC only) DSMC's default."""
+    disks without EDMD (--no-edmd) DSMC's default."""
     point = (args.alpha, alpha0, args.mass_ratio, args.size_ratio)
     if args.max_lag is not None:
         k = args.max_lag
-    elif dimension == 3:
+    elif dimension == 3 or not args.no_edmd:
         from edmd import default_max_lag
 
-        k = default_max_lag(*point)
+        k = default_max_lag(*point, dimension=dimension)
     else:
         from dsmc import default_max_lag
 
@@ -146,25 +147,30 @@ def check_dsmc(args, max_lag):
 
 
 def edmd_particles(args) -> int:
-    """--particles, else N for a box at STABLE_BOX_FRACTION of L_c (at most EDMD_MAX_PARTICLES)."""
-    from edmd.point import STABLE_BOX_FRACTION, particles_for_box_fraction
+    """--particles, else N for a box at edmd.point.stable_box_fraction of L_c (0.6 for spheres,
+    0.45 for disks; at most EDMD_MAX_PARTICLES)."""
+    from edmd.point import particles_for_box_fraction, stable_box_fraction
 
     if args.particles is not None:
         return args.particles
+    dimension = parse_dimension(args.dimension)
+    fraction = stable_box_fraction(dimension)
     if not (math.isfinite(args.density) and args.density > 0):
-        raise UsageError(f"--density must be a finite number > 0; got {args.density:g}")
+        raise UsageError(f"--density (n sigma^{dimension}) must be a finite number > 0; got "
+                         f"{args.density:g}")
     try:
         n, _, _, box_over_lc = particles_for_box_fraction(
-            args.alpha, args.density, STABLE_BOX_FRACTION, EDMD_MAX_PARTICLES, EDMD_MIN_PARTICLES)
+            args.alpha, args.density, fraction, EDMD_MAX_PARTICLES, EDMD_MIN_PARTICLES,
+            dimension)
     except ValueError as exc:
         raise UsageError(f"{exc}: use a lower --density (or give --particles)") from None
     # The floor on N can push the box towards L_c (dense gas, small alpha), where the
     # shear mode grows within the run: not the HCS that DSMC simulates.
-    if box_over_lc > STABLE_BOX_FRACTION * (1 + 1e-9):
+    if box_over_lc > fraction * (1 + 1e-9):
         raise UsageError(
             f"at --density {args.density:g} even N = {n} spheres fill a box of {box_over_lc:.2f} "
             f"L_c (shear instability at alpha = {args.alpha:g}; the automatic choice stays below "
-            f"{STABLE_BOX_FRACTION:g} L_c): use a lower --density, or give --particles")
+            f"{fraction:g} L_c): use a lower --density, or give --particles")
     return n
 
 
@@ -188,7 +194,7 @@ def build_edmd_parameters(args, max_lag):
     edmd_args = cmd_edmd.add_parser(argparse.ArgumentParser().add_subparsers()).parse_args(
         ["--alpha", repr(args.alpha)])
     for name in ("alpha0", "mass_ratio", "size_ratio", "replicas", "seed", "workers", "density",
-                 "tc", "allow_unstable"):
+                 "tc", "allow_unstable", "dimension"):
         setattr(edmd_args, name, getattr(args, name))
     edmd_args.particles = particles
     edmd_args.tracer_collisions = requested
@@ -272,9 +278,6 @@ def run(args) -> int:
 
     alpha0 = check_point_and_run(args)
     dimension = parse_dimension(args.dimension)
-    if dimension == 2 and not args.no_edmd:
-        raise UsageError("--dimension 2: EDMD of hard disks is not available; add --no-edmd to "
-                         "compare the theory with DSMC of disks")
     if args.replicas < 2:
         raise UsageError(f"--replicas must be >= 2 (standard errors are jackknife estimates "
                          f"over replicas); got {args.replicas}")
@@ -395,7 +398,7 @@ def format_comparison(out: dict) -> str:
         lines.append(
             f"  EDMD    {edmd['tracer_collisions']:,} counted tracer collisions "
             f"({edmd['collisions_per_tracer']} per tracer); N={edmd['particles']} "
-            f"({edmd['tracers']} tracers), n sigma^3={edmd['density']:g}, "
+            f"({edmd['tracers']} tracers), n sigma^{edmd['dimension']}={edmd['density']:g}, "
             f"L={edmd['box_length']:.1f} sigma = {edmd['box_length'] / edmd['critical_length']:.2f}"
             f" L_c; wall {edmd['wall_seconds']:.1f} s")
     labels = {f"c{k + 2}/c{k + 1}": f"c{k + 2}/c{k + 1}" for k in range(N_RATIOS)}
@@ -416,15 +419,21 @@ def format_comparison(out: dict) -> str:
     lines += wrapped("z = (EDMD - DSMC)/sqrt(SE_DSMC^2 + SE_EDMD^2), SE = jackknife over "
                       "replicas; '—': no closed form for that quantity, or no SE.")
     if edmd is not None:
-        from edmd import carnahan_starling_chi
+        from edmd import contact_value
 
-        chi = float(carnahan_starling_chi(edmd["packing_fraction"]))
+        d = edmd["dimension"]
+        chi = float(contact_value(edmd["packing_fraction"], d))
+        known = ("at alpha = 0.8 EDMD's c2/c1 is higher by +0.0018 at n sigma^3 = 0.01, +0.0067 "
+                 "at 0.05, docs/speed_accuracy.md" if d == 3 else
+                 "for disks at alpha = alpha0 = 0.8 EDMD's c2/c1 is lower by 0.0031 at "
+                 "n sigma^2 = 0.01 for the equal tracer, higher by 0.0057 for m0/m = 2, "
+                 "docs/edmd.md")
         lines += wrapped(
-            f"Density: EDMD is a real gas at n sigma^3 = {edmd['density']:g} (packing fraction "
-            f"{edmd['packing_fraction']:.4f}, Carnahan-Starling chi = {chi:.4f}); DSMC solves the "
-            "Boltzmann equation, the n -> 0 limit. Their difference has an O(n) part (Enskog "
-            "corrections: at alpha = 0.8 EDMD's c2/c1 is higher by +0.0018 at n sigma^3 = 0.01, "
-            "+0.0067 at 0.05, docs/speed_accuracy.md), so a |z| beyond 2 with small SEs need not "
+            f"Density: EDMD is a real gas at n sigma^{d} = {edmd['density']:g} (packing fraction "
+            f"{edmd['packing_fraction']:.4f}, {'Carnahan-Starling' if d == 3 else 'Henderson'} "
+            f"chi = {chi:.4f}); DSMC solves the "
+            f"Boltzmann equation, the n -> 0 limit. Their difference has an O(n) part (Enskog "
+            f"corrections: {known}), so a |z| beyond 2 with small SEs need not "
             "be an error. validation/edmd_vs_dsmc.py runs several densities and extrapolates "
             "EDMD to n = 0.")
     lines += wrapped(
