@@ -18,8 +18,9 @@ c3/c2 are read from the DSMC row (an independent simulation of the same tracer s
 and the row gets the "direct" collisions N = SAFETY max((s21/5e-4)^2, (s32/1e-3)^2), spread
 over the two densities by :func:`edmd.dilute_limit.plan_collisions` so that
 SE(c2/c1) <= 5e-4 and SE(c3/c2) <= 1e-3 after the extrapolation.  A row that misses a
-target (the DSMC SE is itself a 10-replica estimate) gets a second round at both densities
-with the collisions its measured SE says it lacks (x 1.2), pooled with the first.
+target (the DSMC SE is itself a 10-replica estimate) gets another round at both densities
+with the collisions its measured SE says it lacks (x 1.2), pooled with the first (at most
+MAX_ROUNDS rounds in all).
 
 It runs as one `hcs-tracer sweep` of listed points (validation/results/table1_edmd[_quick]/
 stores/, not kept in git): a rerun computes only what is missing, so an interrupted run
@@ -48,7 +49,8 @@ DSMC_TABLE = os.path.join(RESULTS, "table1.json")
 
 TARGETS = (5e-4, 1e-3)        # SE(c2/c1), SE(c3/c2) after the extrapolation
 SAFETY = 1.3                  # on the planned collisions (the DSMC SE is a 10-replica estimate)
-TOP_UP = 1.2                  # on the collisions a second round adds
+TOP_UP = 1.2                  # on the collisions a further round adds
+MAX_ROUNDS = 3                # the first and at most two more
 REPLICAS = 8
 QUICK_ROWS = (0, 1, 2, 3)     # the complete rows of Table I
 QUICK_SCALE = 1 / 25          # quick: SE ~ 5 x the targets
@@ -342,7 +344,7 @@ def main(argv=None):
     ap.add_argument("--replicas", type=int, default=None,
                     help=f"replicas per density and round (default {REPLICAS}; quick 4)")
     ap.add_argument("--no-top-up", action="store_true",
-                    help="no second round for a row that misses a target")
+                    help="no further round for a row that misses a target")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--dsmc", default=DSMC_TABLE,
@@ -406,27 +408,29 @@ def main(argv=None):
     try:
         sweep, cost = run_points(points, replicas, stores, args.workers, args.quiet)
         reduced = reduce(sweep)
-        if not args.no_top_up:
+        for rnd in range(2, 1 if args.no_top_up else MAX_ROUNDS + 1):
             more = []
             for r in rows:
                 lack = shortfall(reduced[r][2])
                 if lack <= 0:
                     continue
                 lack = min(lack, 3.0) * TOP_UP
-                plans[r]["rounds"] = 2
+                plans[r]["rounds"] = rnd
                 for j, n in enumerate((n_a, n_b)):
                     done = reduced[r][0][n]["tracer_collisions"]
                     p = point_options(r, n, lack * done, dsmc[r], DESIGN,
-                                      args.seed * 100000 + r * 100 + 50 + j, replicas, "_round2")
+                                      args.seed * 100000 + r * 100 + 10 * rnd + 30 + j,
+                                      replicas, f"_round{rnd}")
                     plans[r]["names"][n].append(p["name"])
                     more.append(p)
-            if more:
-                if not args.quiet:
-                    print(f"second round for rows {sorted({r for r in rows if plans[r]['rounds'] > 1})}",
-                          flush=True)
-                sweep, cost = run_points(points + more, replicas, stores, args.workers,
-                                         args.quiet)
-                reduced = reduce(sweep)
+            if not more:
+                break
+            if not args.quiet:
+                print(f"round {rnd} for rows {sorted({r for r in rows if plans[r]['rounds'] == rnd})}",
+                      flush=True)
+            points += more
+            sweep, cost = run_points(points, replicas, stores, args.workers, args.quiet)
+            reduced = reduce(sweep)
     except ValueError as exc:       # a store holding another run's records, a refused point
         print(f"table1_edmd: {exc}", file=sys.stderr)
         return 2
