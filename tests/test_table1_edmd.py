@@ -5,6 +5,7 @@ import copy
 import importlib.util
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,8 @@ import pytest
 from edmd.dilute_limit import DESIGN
 
 _PATH = Path(__file__).resolve().parents[1] / "validation" / "table1_edmd.py"
+if str(_PATH.parent) not in sys.path:   # the script imports its neighbour table_files
+    sys.path.insert(0, str(_PATH.parent))
 _spec = importlib.util.spec_from_file_location("table1_edmd", _PATH)
 t1e = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(t1e)

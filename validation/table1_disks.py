@@ -35,7 +35,7 @@ import os
 import sys
 import time
 
-from table_files import write_table_files
+from table_files import costed_sweep, cpu_seconds, write_table_files
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "results")
@@ -72,20 +72,12 @@ def sweep_config(name, alpha0, m, s, alphas, collisions, replicas, seed, gas) ->
     return "\n".join(lines)
 
 
-def cpu_seconds() -> float:
-    """CPU seconds of this process and of its finished children (the worker processes)."""
-    t = os.times()
-    return t.user + t.system + t.children_user + t.children_system
-
-
 def run_rows(rows, collisions, replicas, seed, gas, stores, workers, quiet):
     """({row: DSMC summary}, cost) through one hcs-tracer sweep store per group (resumable).
 
     The CPU and wall seconds of the runs that computed records are added up in
     ``<store>.cost.json`` next to each store, so ``cost`` (their sum over the groups) is what
     computing the rows took, however many invocations it was spread over."""
-    from hcs_tracer.sweep import load_config, run_sweep
-
     os.makedirs(stores, exist_ok=True)
     out = {}
     cost = {"cpu_seconds": 0.0, "wall_seconds": 0.0, "tasks": 0, "load_average_start": []}
@@ -97,21 +89,8 @@ def run_rows(rows, collisions, replicas, seed, gas, stores, workers, quiet):
         if not quiet:
             print(f"[{g + 1}] {os.path.basename(path)}: rows {[i for i, _ in members]}",
                   flush=True)
-        load, t0, cpu0 = os.getloadavg()[0], time.perf_counter(), cpu_seconds()
-        res = run_sweep(load_config(path), workers=workers, quiet=quiet,
-                        command=" ".join(sys.argv))
-        spent = {"cpu_seconds": cpu_seconds() - cpu0, "wall_seconds": time.perf_counter() - t0,
-                 "tasks": res["computed"], "load_average_start": [load]}
-        cost_path = os.path.join(stores, name + ".cost.json")
-        group_cost = {"cpu_seconds": 0.0, "wall_seconds": 0.0, "tasks": 0,
-                      "load_average_start": []}
-        if os.path.exists(cost_path):
-            with open(cost_path) as fh:
-                group_cost = json.load(fh)
-        if res["computed"]:
-            group_cost = {k: group_cost[k] + spent[k] for k in group_cost}
-            with open(cost_path, "w") as fh:
-                json.dump(group_cost, fh, indent=1)
+        _, res, group_cost = costed_sweep(path, os.path.join(stores, name + ".cost.json"),
+                                          workers=workers, quiet=quiet)
         cost = {k: cost[k] + group_cost[k] for k in cost}
         for (i, _), summary in zip(members, res["summaries"]):
             out[i] = summary

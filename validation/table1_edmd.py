@@ -60,12 +60,6 @@ RATIO_NAMES = ("c2/c1", "c3/c2", "c4/c3", "c5/c4")
 QUANTITIES = RATIO_NAMES + ("msd_per_collision", "temperature_ratio", "mean_persistence_ratio")
 
 
-def cpu_seconds() -> float:
-    """CPU seconds of this process and of its finished children (the worker processes)."""
-    t = os.times()
-    return t.user + t.system + t.children_user + t.children_system
-
-
 def load_dsmc(path=DSMC_TABLE) -> dict:
     """{row: DSMC record} of validation/table1.py's JSON; ValueError naming what to run."""
     if not os.path.exists(path):
@@ -122,32 +116,20 @@ def write_config(path, store, points, replicas) -> None:
         fh.write("\n".join(lines))
 
 
-def run_points(points, replicas, stores, workers, quiet) -> dict:
-    """{point name: pooled-ready (sweep, point)} after running the listed points (resumable);
-    the cost of the tasks computed now is added to ``stores/cost.json``."""
-    from hcs_tracer.sweep import load_config, run_sweep
-
+def run_points(points, replicas, stores, workers, quiet):
+    """(sweep, cost) after running the listed points (resumable); the cost of the tasks
+    computed now is added to ``stores/cost.json``."""
     import hashlib
+
+    from table_files import costed_sweep
 
     os.makedirs(stores, exist_ok=True)
     # one config file per set of points, so runs of other rows may share the store at once
     key = hashlib.sha256(json.dumps(points, sort_keys=True).encode()).hexdigest()[:12]
     config = os.path.join(stores, f"table1_edmd-{key}.toml")
     write_config(config, "table1_edmd.sweep", points, replicas)
-    load, t0, cpu0 = os.getloadavg()[0], time.perf_counter(), cpu_seconds()
-    sweep = load_config(config)
-    res = run_sweep(sweep, workers=workers, quiet=quiet, command=" ".join(sys.argv))
-    spent = {"cpu_seconds": cpu_seconds() - cpu0, "wall_seconds": time.perf_counter() - t0,
-             "tasks": res["computed"], "load_average_start": [load]}
-    cost_path = os.path.join(stores, "cost.json")
-    cost = {"cpu_seconds": 0.0, "wall_seconds": 0.0, "tasks": 0, "load_average_start": []}
-    if os.path.exists(cost_path):
-        with open(cost_path) as fh:
-            cost = json.load(fh)
-    if res["computed"]:
-        cost = {k: cost[k] + spent[k] for k in cost}
-        with open(cost_path, "w") as fh:
-            json.dump(cost, fh, indent=1)
+    sweep, _, cost = costed_sweep(config, os.path.join(stores, "cost.json"), workers=workers,
+                                  quiet=quiet)
     return sweep, cost
 
 

@@ -29,3 +29,38 @@ def write_table_files(directory, stem, markdown, records, columns, record) -> No
                        + list(rec["ratios_se"][:RATIOS]) + [rec.get(c) for c in columns])
     with open(os.path.join(directory, f"{stem}.json"), "w") as fh:
         fh.write(json_text(record, indent=1) + "\n")
+
+
+def cpu_seconds() -> float:
+    """CPU seconds of this process and of its finished children (the worker processes)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def costed_sweep(config, cost_path, *, workers, quiet):
+    """Run the sweep of ``config``; returns (sweep, its run_sweep result, cost so far).
+
+    The CPU and wall seconds of a run that computed records are added to the JSON file
+    ``cost_path`` (with the tasks computed and the load average at the start), so the cost is
+    what computing the records took, however many invocations it was spread over.
+    """
+    import json
+    import sys
+    import time
+
+    from hcs_tracer.sweep import load_config, run_sweep
+
+    load, t0, cpu0 = os.getloadavg()[0], time.perf_counter(), cpu_seconds()
+    sweep = load_config(config)
+    res = run_sweep(sweep, workers=workers, quiet=quiet, command=" ".join(sys.argv))
+    spent = {"cpu_seconds": cpu_seconds() - cpu0, "wall_seconds": time.perf_counter() - t0,
+             "tasks": res["computed"], "load_average_start": [load]}
+    cost = {"cpu_seconds": 0.0, "wall_seconds": 0.0, "tasks": 0, "load_average_start": []}
+    if os.path.exists(cost_path):
+        with open(cost_path) as fh:
+            cost = json.load(fh)
+    if res["computed"]:
+        cost = {k: cost[k] + spent[k] for k in cost}
+        with open(cost_path, "w") as fh:
+            json.dump(cost, fh, indent=1)
+    return sweep, res, cost
