@@ -8,6 +8,7 @@ holds a replica), not on a guess of how long the host takes.
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -68,10 +69,17 @@ def workers_of(proc, n=2):
                     "the workers")
 
 
+# the notice of a kernel compilation, which a cache load slower than
+# hcs_tracer.points.COMPILE_NOTICE_SECONDS on a busy host also prints (two lines)
+COMPILE_NOTICE = re.compile(r"^(dsmc|edmd): (compiling the|kernels compiled in) ")
+
+
 def finish(proc, timeout=60):
+    """(exit status, stdout, stderr lines) without progress bars and compile notices."""
     out, err = proc.communicate(timeout=timeout)
     return proc.returncode, out, [line for line in err.replace("\r", "\n").splitlines()
-                                  if line.strip() and "%|" not in line]
+                                  if line.strip() and "%|" not in line
+                                  and not COMPILE_NOTICE.match(line)]
 
 
 # a DSMC run of 12 replicas of ~1 s each on 2 workers: many are left when the first ends

@@ -188,18 +188,18 @@ def z_score(a, a_se, b, b_se):
     return (a - b) / math.hypot(a_se, b_se)
 
 
-def shortfall(extra) -> float:
-    """How many times the collisions done a row still needs to reach TARGETS (0: none)."""
+def shortfall(extra, targets=TARGETS) -> float:
+    """How many times the collisions done a row still needs to reach ``targets`` (0: none)."""
     worst = 0.0
     for k, q in enumerate(RATIO_NAMES[:2]):
         se = extra[q]["se"]
         if se is None:
             return math.inf
-        worst = max(worst, (se / TARGETS[k]) ** 2 - 1.0)
+        worst = max(worst, (se / targets[k]) ** 2 - 1.0)
     return worst
 
 
-def row_record(row, dsmc_row, per_density, extra, summaries, plan) -> dict:
+def row_record(row, dsmc_row, per_density, extra, summaries, plan, targets=TARGETS) -> dict:
     import theory
     from theory import TABLE1_PARAMETERS
 
@@ -237,7 +237,7 @@ def row_record(row, dsmc_row, per_density, extra, summaries, plan) -> dict:
             "omega_theory": omega, "edmd": edmd, "dsmc": dsmc_out, "z": z,
             "ratios": edmd["ratios"], "ratios_se": edmd["ratios_se"],
             "targets_met": all(edmd["ratios_se"][k] is not None
-                               and edmd["ratios_se"][k] <= TARGETS[k] for k in range(2)),
+                               and edmd["ratios_se"][k] <= targets[k] for k in range(2)),
             "rounds": plan["rounds"], "systems": systems,
             "core_seconds": sum(x["core_seconds"] for x in systems)}
 
@@ -298,7 +298,7 @@ def markdown(records, dist, meta) -> str:
               f"(chance: {dist['expected_beyond_2']:.1f}), |z| > 3 in {dist['beyond_3']} "
               f"(chance: {dist['expected_beyond_3']:.2f}); max |z| = {dist['max_abs']:.2f}, "
               f"mean z = {dist['mean']:+.2f}.",
-              f"SE(c2/c1) ≤ {TARGETS[0]:g} and SE(c3/c2) ≤ {TARGETS[1]:g}: {met} of "
+              f"SE(c2/c1) ≤ {meta['targets'][0]:.2g} and SE(c3/c2) ≤ {meta['targets'][1]:.2g}: {met} of "
               f"{len(records)} rows.", "",
               "Per row and density (the O(n) slope b of c2/c1 is the last column):", "",
               "| α | α0 | m0/m | σ0/σ | n σ³ | tracers | replicas | tracer collisions | L/L_c | "
@@ -359,6 +359,8 @@ def main(argv=None):
     except ValueError as exc:
         print(f"table1_edmd: {exc}", file=sys.stderr)
         return 2
+    # a smaller budget aims at proportionally larger error bars (quick: 5 x the targets)
+    targets = tuple(t / math.sqrt(scale) for t in TARGETS)
     suffix = "_quick" if args.quick else ""
     stores = os.path.join(args.out, f"table1_edmd{suffix}", "stores")
     load0 = os.getloadavg()[0]
@@ -393,7 +395,7 @@ def main(argv=None):
         for rnd in range(2, 1 if args.no_top_up else MAX_ROUNDS + 1):
             more = []
             for r in rows:
-                lack = shortfall(reduced[r][2])
+                lack = shortfall(reduced[r][2], targets)
                 if lack <= 0:
                     continue
                 lack = min(lack, 3.0) * TOP_UP
@@ -418,13 +420,13 @@ def main(argv=None):
         return 2
     wall = time.perf_counter() - t0
 
-    records = [row_record(r, dsmc[r], reduced[r][1], reduced[r][2], reduced[r][0], plans[r])
-               for r in rows]
+    records = [row_record(r, dsmc[r], reduced[r][1], reduced[r][2], reduced[r][0], plans[r],
+                          targets) for r in rows]
     dist = z_distribution(records)
     meta = {"quick": args.quick, "command": " ".join(["validation/table1_edmd.py"] + sys.argv[1:]),
             "version": __version__, "seed": args.seed, "gas_particles": DESIGN["gas_particles"],
             "tracers_per_gas": DESIGN["tracers_per_gas"], "replicas": replicas,
-            "densities": [n_a, n_b], "cpu_seconds": cost["cpu_seconds"],
+            "densities": [n_a, n_b], "targets": list(targets), "cpu_seconds": cost["cpu_seconds"],
             "wall_seconds": cost["wall_seconds"], "tasks": cost["tasks"], "cores": os.cpu_count(),
             "load": ", ".join(f"{x:.1f}" for x in cost["load_average_start"]) or f"{load0:.1f}"}
     text = markdown(records, dist, meta)
@@ -435,7 +437,7 @@ def main(argv=None):
     write_csv(stem + ".csv", records)
     with open(stem + ".json", "w") as fh:
         fh.write(json_text({"records": records, "z_distribution": dist, "meta": meta,
-                            "targets": {"c2/c1": TARGETS[0], "c3/c2": TARGETS[1]},
+                            "targets": {"c2/c1": targets[0], "c3/c2": targets[1]},
                             "design": DESIGN, "this_invocation_wall_seconds": wall},
                            indent=1) + "\n")
     if not args.quiet:
