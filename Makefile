@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 	@echo "make: $(VENV) is ready; the first run also compiles the simulation kernels once" \
-	      "(about 15 s for DSMC, 4-5 min for EDMD)"
+	      "(about 15 s for DSMC, 2-3 min for EDMD)"
 
 demo: $(STAMP)
 	$(BIN)/hcs-tracer demo

@@ -35,10 +35,11 @@ __all__ = ["dsmc_point", "edmd_point", "dsmc_task", "edmd_task", "summarise_poin
            "run_units", "write_replica", "read_replica", "compile_kernels", "COMPILE_TIME"]
 
 # How long compiling a method's kernels takes with an empty Numba cache (measured on the
-# project's 2-core host, an empty cache: DSMC 14 s; EDMD 265 s of CPU for both of its loops,
-# the gas with real tracers and the gas with test particles, of which a run compiles the one
-# it uses; each including the analysis kernels; loading them from the cache takes 0.3-0.5 s).
-COMPILE_TIME = {"dsmc": "about 15 s", "edmd": "2-5 min"}
+# project's 2-core host: DSMC 14 s; EDMD 137 s of CPU for the loop of a run with test particles
+# alone and 170 s for both loops, the gas with real tracers and the gas with test particles (a
+# run compiles the one it uses), 2026-12-22; each including the analysis kernels; loading them
+# from the cache takes 0.3-0.5 s).
+COMPILE_TIME = {"dsmc": "about 15 s", "edmd": "2-3 min"}
 COMPILE_NOTICE_SECONDS = 3.0
 
 
