@@ -182,12 +182,6 @@ def extrapolated(per_density) -> dict:
     return out
 
 
-def z_score(a, a_se, b, b_se):
-    if None in (a, a_se, b, b_se):
-        return None
-    return (a - b) / math.hypot(a_se, b_se)
-
-
 def shortfall(extra, targets=TARGETS) -> float:
     """How many times the collisions done a row still needs to reach ``targets`` (0: none)."""
     worst = 0.0
@@ -204,10 +198,10 @@ def row_record(row, dsmc_row, per_density, extra, summaries, plan, targets=TARGE
     from theory import TABLE1_PARAMETERS
 
     a, a0, m, s = (float(x) for x in TABLE1_PARAMETERS[row])
+    from hcs_tracer.cmd_compare import z_score
+
     omega = float(theory.perseverance(a, a0, m, s))
-    dsmc = {q: (dsmc_row[q], dsmc_row.get(q + "_se")) for q in QUANTITIES[len(RATIO_NAMES):]}
-    dsmc.update({q: (dsmc_row["ratios"][k], dsmc_row["ratios_se"][k])
-                 for k, q in enumerate(RATIO_NAMES)})
+    dsmc = values_of(dsmc_row)
     edmd = {"ratios": [extra[q]["value"] for q in RATIO_NAMES],
             "ratios_se": [extra[q]["se"] for q in RATIO_NAMES],
             "slopes": [extra[q]["slope"] for q in RATIO_NAMES],
@@ -221,7 +215,8 @@ def row_record(row, dsmc_row, per_density, extra, summaries, plan, targets=TARGE
     for q in QUANTITIES[len(RATIO_NAMES):]:
         dsmc_out[q], dsmc_out[q + "_se"] = dsmc[q]
     dsmc_out["msd_per_collision_converged"] = dsmc_row.get("msd_per_collision_converged", True)
-    z = {q: z_score(extra[q]["value"], extra[q]["se"], *dsmc[q]) for q in QUANTITIES}
+    z = {q: None if None in (extra[q]["value"], extra[q]["se"], *dsmc[q])
+         else z_score(extra[q]["value"], extra[q]["se"], *dsmc[q]) for q in QUANTITIES}
     densities = sorted(per_density)
     systems = []
     for n in densities:
@@ -270,8 +265,9 @@ def markdown(records, dist, meta) -> str:
              f"{meta['densities'][1]:g}, extrapolated linearly to n = 0 "
              "(`edmd.dilute_limit`); DSMC: validation/results/table1.json (validation/table1.py). "
              f"Computing the rows took {meta['cpu_seconds']:.0f} CPU seconds "
-             f"({meta['tasks']} replicas; {meta['wall_seconds']:.0f} s wall on "
-             f"{meta['cores']} cores, load average {meta['load']} at the start). "
+             f"({meta['tasks']} replicas; {meta['wall_seconds']:.0f} s wall summed over the "
+             f"invocations that computed them, which may overlap, on {meta['cores']} cores; "
+             f"load average {meta['load']} at their starts). "
              "Values with the standard error in units of the last digit (1e-4); "
              "z = (EDMD − DSMC)/combined SE.", "",
              "| α | α0 | m0/m | σ0/σ | | c2/c1 | c3/c2 | c4/c3 | c5/c4 | MSD/N⟨r²⟩ | T0/T | ⟨ω⟩ |",
@@ -380,7 +376,7 @@ def main(argv=None):
         print(f"Table I by EDMD at n -> 0: {len(rows)} rows, {len(points)} points x "
               f"{replicas} replicas; load average {load0:.2f}", flush=True)
 
-    def reduce(sweep):
+    def reduce(sweep, rows):
         out = {}
         for r in rows:
             summaries = {n: pooled_summary(sweep, names)
@@ -391,7 +387,7 @@ def main(argv=None):
 
     try:
         sweep, cost = run_points(points, replicas, stores, args.workers, args.quiet)
-        reduced = reduce(sweep)
+        reduced = reduce(sweep, rows)
         for rnd in range(2, 1 if args.no_top_up else MAX_ROUNDS + 1):
             more = []
             for r in rows:
@@ -409,12 +405,12 @@ def main(argv=None):
                     more.append(p)
             if not more:
                 break
+            again = [r for r in rows if plans[r]["rounds"] == rnd]
             if not args.quiet:
-                print(f"round {rnd} for rows {sorted({r for r in rows if plans[r]['rounds'] == rnd})}",
-                      flush=True)
+                print(f"round {rnd} for rows {again}", flush=True)
             points += more
             sweep, cost = run_points(points, replicas, stores, args.workers, args.quiet)
-            reduced = reduce(sweep)
+            reduced.update(reduce(sweep, again))   # the other rows' records are unchanged
     except ValueError as exc:       # a store holding another run's records, a refused point
         print(f"table1_edmd: {exc}", file=sys.stderr)
         return 2

@@ -117,7 +117,9 @@ def check_box(alpha, density, gas_particles, *, what="the n -> 0 plan"):
     """
     import theory
 
-    box = (gas_particles / density) ** (1.0 / 3.0)
+    from .parameters import box_length
+
+    box = box_length(gas_particles, density)
     lc = float(theory.critical_length(alpha)) * float(theory.mean_free_path(density))
     if box >= lc:
         n_max = int(density * lc ** 3)

@@ -193,7 +193,7 @@ def load_config(path, *, quiet: bool = True) -> Sweep:
         raise UsageError(f"{path}: grid must be a table ([grid]) of lists")
     listed = _listed_points(path, cfg, grid)
     scalars = {k: v for k, v in cfg.items() if k not in SWEEP_KEYS}
-    for key in list(scalars) + list(grid) + [k for p in listed for k in p if k != "name"]:
+    for key in list(scalars) + list(grid) + [k for _, p in listed for k in p]:
         if key not in actions:
             where = "grid." if key in grid else ("points." if key not in scalars else "")
             raise UsageError(f"{path}: unknown key {where}{key} for method {method!r} "
@@ -208,14 +208,12 @@ def load_config(path, *, quiet: bool = True) -> Sweep:
             raise UsageError(f"{path}: grid.{key} lists a value twice: {values!r}")
     for key, value in scalars.items():
         scalars[key] = _coerce_or_raise(path, key, value, actions[key])
-    for i, point in enumerate(listed):
+    for i, (_, point) in enumerate(listed):
         for key in point:
-            if key != "name":
-                point[key] = _coerce_or_raise(path, f"points[{i}].{key}", point[key],
-                                              actions[key])
+            point[key] = _coerce_or_raise(path, f"points[{i}].{key}", point[key], actions[key])
     for key, action in actions.items():
         if action.required and key not in grid and key not in scalars and \
-                not (listed and all(key in p for p in listed)):
+                not (listed and all(key in p for _, p in listed)):
             raise UsageError(f"{path}: {key} is required (in [grid], in every [[points]] "
                              "or as a scalar)")
     store = cfg.get("store", f"{path.stem}.sweep")
@@ -227,9 +225,8 @@ def load_config(path, *, quiet: bool = True) -> Sweep:
     defaults.update({k: None for k in NOT_POINT_OPTIONS if k != "help"})
     sweep = Sweep(config=path, method=method, store=store, grid_keys=list(grid))
     if listed:
-        sweep.grid_keys = sorted({k for p in listed for k in p if k != "name"})
-        named = [(p.get("name") or _point_name({k: v for k, v in p.items() if k != "name"}),
-                  {k: v for k, v in p.items() if k != "name"}) for p in listed]
+        sweep.grid_keys = sorted({k for _, p in listed for k in p})
+        named = [(name or _point_name(p), p) for name, p in listed]
         names = [n for n, _ in named]
         if len(set(names)) != len(names):
             twice = sorted({n for n in names if names.count(n) > 1})
@@ -259,8 +256,9 @@ def _point_name(values: dict) -> str:
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._=,+-]*")
 
 
-def _listed_points(path, cfg, grid) -> list[dict]:
-    """The ``[[points]]`` tables of a sweep file (copies), checked for shape; [] without."""
+def _listed_points(path, cfg, grid) -> list[tuple]:
+    """The ``[[points]]`` tables of a sweep file, checked for shape, as (name or None, its
+    options without the name); [] without."""
     listed = cfg.get("points")
     if listed is None:
         return []
@@ -274,7 +272,7 @@ def _listed_points(path, cfg, grid) -> list[dict]:
         if name is not None and not (isinstance(name, str) and _NAME.fullmatch(name)):
             raise UsageError(f"{path}: points[{i}].name must be a directory name (letters, "
                              f"digits, ._=,+-); got {name!r}")
-    return [dict(p) for p in listed]
+    return [(p.get("name"), {k: v for k, v in p.items() if k != "name"}) for p in listed]
 
 
 def _coerce_or_raise(path, key, value, action):
